@@ -1,0 +1,144 @@
+"""The fixed multivariate categorical support (paper Sec. 4.1).
+
+Each objective j has ``n_atoms[j]`` evenly spaced atoms on ``[v_min[j], v_max[j]]``;
+the joint support is their Cartesian product, flattened in C order (the last
+objective varies fastest), so a distribution is a vector of ``K = prod(n_atoms)``
+probabilities.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Sequence
+
+import numpy as np
+import torch
+
+#: Above this many joint atoms a network's output layer no longer fits a laptop.
+MAX_ATOMS = 200_000
+
+
+class SupportError(ValueError):
+    """A support parameter is invalid; the message names it and what is allowed."""
+
+
+def _as_tuple(name: str, value, d: int | None, cast) -> tuple:
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        if d is None:
+            return (cast(value),)
+        return (cast(value),) * d
+    try:
+        out = tuple(cast(v) for v in value)
+    except (TypeError, ValueError):
+        raise SupportError(f"{name}: must be a number or a list of numbers, got {value!r}") from None
+    if d is not None and len(out) not in (1, d):
+        raise SupportError(f"{name}: needs 1 or {d} values (one per objective), got {len(out)}")
+    if d is not None and len(out) == 1:
+        out = out * d
+    return out
+
+
+@dataclass(frozen=True, eq=True)
+class Support:
+    """Per-objective grid; ``atoms`` is ``[K, d]`` in C order (last objective fastest).
+
+    >>> s = Support(v_min=[0, 0], v_max=[10, 10], n_atoms=[11, 11])
+    >>> s.n_objectives, s.n_total, s.atoms[1].tolist()
+    (2, 121, [0.0, 1.0])
+    """
+
+    v_min: tuple[float, ...]
+    v_max: tuple[float, ...]
+    n_atoms: tuple[int, ...]
+
+    def __init__(self, v_min: Sequence[float] | float, v_max: Sequence[float] | float,
+                 n_atoms: Sequence[int] | int, n_objectives: int | None = None):
+        # the first vector given fixes d; the others must match it
+        lengths = [len(x) for x in (v_min, v_max, n_atoms) if not np.isscalar(x)]
+        d = n_objectives or (lengths[0] if lengths else 1)
+        lo = _as_tuple("v_min", v_min, d, float)
+        hi = _as_tuple("v_max", v_max, d, float)
+        try:
+            n = _as_tuple("n_atoms", n_atoms, d, _strict_int)
+        except SupportError:
+            raise SupportError(f"n_atoms: must be whole numbers >= 2, got {n_atoms!r}") from None
+        for j in range(d):
+            if not (math.isfinite(lo[j]) and math.isfinite(hi[j])):
+                raise SupportError(f"v_min/v_max: must be finite, got [{lo[j]}, {hi[j]}] for objective {j}")
+            if lo[j] >= hi[j]:
+                raise SupportError(f"v_min: must be < v_max, got v_min={lo[j]} >= v_max={hi[j]} for objective {j}")
+            if n[j] < 2:
+                raise SupportError(f"n_atoms: must be >= 2 per objective, got {n[j]} for objective {j}")
+        total = math.prod(n)
+        if total > MAX_ATOMS:
+            raise SupportError(f"n_atoms: the joint grid has {total} atoms; allowed at most {MAX_ATOMS}")
+        object.__setattr__(self, "v_min", lo)
+        object.__setattr__(self, "v_max", hi)
+        object.__setattr__(self, "n_atoms", n)
+
+    @property
+    def n_objectives(self) -> int:
+        return len(self.n_atoms)
+
+    @property
+    def n_total(self) -> int:
+        """K, the number of joint atoms."""
+        return math.prod(self.n_atoms)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.n_atoms
+
+    @property
+    def delta(self) -> tuple[float, ...]:
+        """Atom spacing per objective, (v_max - v_min) / (n - 1)."""
+        return tuple((hi - lo) / (n - 1) for lo, hi, n in zip(self.v_min, self.v_max, self.n_atoms))
+
+    def axis(self, j: int) -> np.ndarray:
+        """The atoms of objective j, float64 ``[n_j]``."""
+        return np.linspace(self.v_min[j], self.v_max[j], self.n_atoms[j])
+
+    @cached_property
+    def axes(self) -> tuple[np.ndarray, ...]:
+        return tuple(self.axis(j) for j in range(self.n_objectives))
+
+    @cached_property
+    def atoms(self) -> np.ndarray:
+        """Joint atoms ``[K, d]`` (float64), C order: last objective fastest."""
+        grids = np.meshgrid(*self.axes, indexing="ij")
+        return np.stack([g.reshape(-1) for g in grids], axis=-1)
+
+    def atoms_tensor(self, dtype=torch.float32, device=None) -> torch.Tensor:
+        return torch.as_tensor(self.atoms, dtype=dtype, device=device)
+
+    def to_json(self) -> dict:
+        return {"v_min": list(self.v_min), "v_max": list(self.v_max), "n_atoms": list(self.n_atoms)}
+
+    @classmethod
+    def from_json(cls, data: dict) -> "Support":
+        missing = {"v_min", "v_max", "n_atoms"} - set(data)
+        if missing:
+            raise SupportError(f"support: missing field(s) {sorted(missing)}; needs v_min, v_max, n_atoms")
+        return cls(v_min=data["v_min"], v_max=data["v_max"], n_atoms=data["n_atoms"])
+
+    def marginal(self, probs: np.ndarray, keep: Sequence[int]) -> np.ndarray:
+        """Marginal of ``probs[..., K]`` over the objectives in ``keep`` -> ``[..., n_keep0, n_keep1, ...]``."""
+        keep = tuple(keep)
+        grid = np.asarray(probs).reshape(*np.shape(probs)[:-1], *self.n_atoms)
+        lead = np.ndim(probs) - 1
+        drop = tuple(lead + j for j in range(self.n_objectives) if j not in keep)
+        out = grid.sum(axis=drop)
+        # sum() keeps the remaining objectives in increasing order; reorder to `keep`'s order
+        order = sorted(keep)
+        perm = list(range(lead)) + [lead + order.index(j) for j in keep]
+        return np.transpose(out, perm)
+
+
+def _strict_int(v) -> int:
+    if isinstance(v, bool):
+        raise ValueError
+    f = float(v)
+    if not f.is_integer():
+        raise ValueError
+    return int(f)
