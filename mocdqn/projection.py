@@ -20,9 +20,16 @@ public C51 code.
 """
 from __future__ import annotations
 
+import functools
+
 import torch
 
 from .support import Support
+
+
+@functools.lru_cache(maxsize=64)
+def _axis_atoms(lo: float, hi: float, n: int, device) -> torch.Tensor:
+    return torch.linspace(lo, hi, n, dtype=torch.float64, device=device)
 
 
 def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Support, j: int) -> torch.Tensor:
@@ -35,7 +42,7 @@ def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Sup
         ``W [B, n_j (target atom), n_j (source atom)]``; every column sums to 1.
     """
     dtype, device = rewards_j.dtype, rewards_j.device
-    z = torch.linspace(support.v_min[j], support.v_max[j], support.n_atoms[j], dtype=torch.float64, device=device)
+    z = _axis_atoms(support.v_min[j], support.v_max[j], support.n_atoms[j], device)
     tz = (rewards_j.double()[:, None] + discounts_j.double()[:, None] * z[None, :]).clamp(support.v_min[j], support.v_max[j])
     # float64 for the kernel so that targets on atoms split as exactly (1, 0)
     w = (1.0 - (tz[:, None, :] - z[None, :, None]).abs() / support.delta[j]).clamp_(0.0, 1.0)

@@ -1,0 +1,214 @@
+"""Checkpoints: a directory with ``config.json`` and safetensors weights. No pickle, ever.
+
+Layout::
+
+    DIR/config.json                      what the agent is (format, version, task, utilities, support, hyper-parameters, steps)
+    DIR/weights-<steps>.safetensors      online network (and target network, for resuming)
+    DIR/metrics.jsonl, DIR/eval.csv      training logs (see mocdqn.metrics)
+
+Writes are atomic and ordered so that a crash at any instant leaves a loadable
+checkpoint: the new weights file is written under a temporary name, flushed and
+renamed; only then is ``config.json`` (which names the weights file and its SHA-256)
+replaced the same way; the previous weights file is deleted last.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load as st_load, save as st_save
+
+from . import __version__
+from .agent import Agent
+from .config import Config, ConfigError
+from .network import DistributionNetwork
+from .support import Support, SupportError
+from .utilities import UtilityError, utility as make_utility
+
+FORMAT = "mocdqn-checkpoint"
+FORMAT_VERSION = 1
+CONFIG_NAME = "config.json"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint cannot be loaded; the message names the file and the reason."""
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` so that readers see the old file or the new one, never a part."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(directory: Path) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | None = None,
+         extra: dict[str, Any] | None = None) -> Path:
+    """Save ``agent`` (and optionally the target network) to ``directory``; returns the config path."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    tensors = {f"online.{k}": v.detach().contiguous().clone() for k, v in agent.network.state_dict().items()}
+    if target is not None:
+        tensors.update({f"target.{k}": v.detach().contiguous().clone() for k, v in target.state_dict().items()})
+    blob = st_save(tensors, metadata={"format": FORMAT, "version": str(FORMAT_VERSION)})
+    weights_name = f"weights-{agent.steps:09d}.safetensors"
+    atomic_write_bytes(directory / weights_name, blob)
+    previous = _read_json_quietly(directory / CONFIG_NAME)
+    config = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "mocdqn_version": __version__,
+        "saved_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "algorithm": agent.algorithm,
+        "task": agent.task.to_json(),
+        "objective_names": list(agent.task.objective_names),
+        "action_names": list(agent.task.action_names),
+        "utilities": [u.to_json() for u in agent.utilities],
+        "support": agent.support.to_json(),
+        "config": agent.config.to_json(),
+        "network": {"n_learners": agent.n_learners, "n_inputs": agent.n_inputs, "n_actions": agent.task.n_actions,
+                    "n_atoms": agent.support.n_total, "hidden": list(agent.config.hidden)},
+        "steps": agent.steps,
+        "seed": agent.seed,
+        "weights": weights_name,
+        "weights_sha256": hashlib.sha256(blob).hexdigest(),
+        "metadata": agent.metadata,
+    }
+    if extra:
+        config.update(extra)
+    atomic_write_bytes(directory / CONFIG_NAME, (json.dumps(config, indent=2) + "\n").encode())
+    # only now is the previous weights file unreferenced
+    if previous and previous.get("weights") not in (None, weights_name):
+        old = directory / Path(str(previous["weights"])).name
+        if old.exists():
+            old.unlink()
+    return directory / CONFIG_NAME
+
+
+def _read_json_quietly(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_config(directory: str | Path) -> dict:
+    """Parse and validate ``config.json`` (without loading weights)."""
+    directory = Path(directory)
+    path = directory / CONFIG_NAME
+    if not directory.is_dir():
+        raise CheckpointError(f"{directory}: not a checkpoint directory (it does not exist or is not a directory)")
+    if not path.is_file():
+        raise CheckpointError(f"{path}: missing; a checkpoint directory holds config.json and a weights file")
+    try:
+        config = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise CheckpointError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(config, dict) or config.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a mocdqn checkpoint (format should be {FORMAT!r})")
+    version = config.get("version")
+    if not isinstance(version, int):
+        raise CheckpointError(f"{path}: 'version' must be an integer, got {version!r}")
+    if version > FORMAT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint format version {version} is newer than this mocdqn "
+                              f"({__version__}) reads (<= {FORMAT_VERSION}); upgrade mocdqn")
+    for key in ("task", "utilities", "support", "config", "weights", "network"):
+        if key not in config:
+            raise CheckpointError(f"{path}: missing field {key!r}")
+    return config
+
+
+def load(directory: str | Path) -> Agent:
+    """Load an agent from a checkpoint directory written by :func:`save`."""
+    agent, _ = load_with_target(directory)
+    return agent
+
+
+def load_with_target(directory: str | Path) -> tuple[Agent, DistributionNetwork | None]:
+    """Load the agent and, when the checkpoint has it, the target network (for resuming)."""
+    from .envs import TaskError, make_task
+
+    directory = Path(directory)
+    cfg = read_config(directory)
+    cpath = directory / CONFIG_NAME
+    try:
+        task = make_task(**cfg["task"])
+        support = Support.from_json(cfg["support"])
+        utilities = [make_utility(u, n_objectives=task.n_objectives) for u in cfg["utilities"]]
+        config = Config.from_json(cfg["config"])
+    except (TaskError, SupportError, UtilityError, ConfigError, TypeError) as e:
+        raise CheckpointError(f"{cpath}: {e}") from None
+    weights_name = Path(str(cfg["weights"])).name  # never follow a path out of the directory
+    wpath = directory / weights_name
+    if not wpath.is_file():
+        raise CheckpointError(f"{wpath}: weights file named in config.json is missing")
+    blob = wpath.read_bytes()
+    expected_sha = cfg.get("weights_sha256")
+    if expected_sha and hashlib.sha256(blob).hexdigest() != expected_sha:
+        raise CheckpointError(f"{wpath}: weights do not match config.json (SHA-256 differs: truncated, corrupted or replaced)")
+    try:
+        tensors = st_load(blob)
+    except (SafetensorError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{wpath}: not a readable safetensors file ({e})") from None
+    net_cfg = cfg["network"]
+    agent = Agent(task, support, utilities, config, seed=int(cfg.get("seed", 0)), steps=int(cfg.get("steps", 0)),
+                  algorithm=cfg.get("algorithm"), metadata=cfg.get("metadata"))
+    expected = {"n_learners": agent.n_learners, "n_inputs": agent.n_inputs, "n_actions": task.n_actions,
+                "n_atoms": support.n_total, "hidden": list(config.hidden)}
+    for key, value in expected.items():
+        if net_cfg.get(key) != value:
+            raise CheckpointError(f"{cpath}: network.{key} is {net_cfg.get(key)!r} but the task/support/config imply {value!r}")
+    online = {k[len("online."):]: v for k, v in tensors.items() if k.startswith("online.")}
+    target_sd = {k[len("target."):]: v for k, v in tensors.items() if k.startswith("target.")}
+    _load_state(agent.network, online, wpath)
+    target = None
+    if target_sd:
+        target = DistributionNetwork(agent.n_learners, agent.n_inputs, task.n_actions, support.n_total, config.hidden)
+        _load_state(target, target_sd, wpath)
+    return agent, target
+
+
+def _load_state(net: torch.nn.Module, state: dict[str, torch.Tensor], wpath: Path) -> None:
+    own = net.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    if missing or unexpected:
+        raise CheckpointError(f"{wpath}: tensors do not match config.json (missing {missing[:3]}, unexpected {unexpected[:3]})")
+    for k, v in state.items():
+        if tuple(v.shape) != tuple(own[k].shape):
+            raise CheckpointError(f"{wpath}: tensor {k} has shape {tuple(v.shape)}, config.json implies {tuple(own[k].shape)}")
+        if not torch.isfinite(v).all():
+            raise CheckpointError(f"{wpath}: tensor {k} holds non-finite values")
+    net.load_state_dict(state)

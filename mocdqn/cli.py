@@ -1,0 +1,389 @@
+"""The ``mocdqn`` command line.
+
+    mocdqn train ENV --utility SPEC --steps N --seed S --out DIR [--objectives 0,1,2] [--map NAME] [hyper-parameters]
+    mocdqn evaluate DIR --episodes N [--json]
+    mocdqn optimum ENV --utility SPEC [--objectives ...] [--map NAME] [--gamma G] [--json]
+    mocdqn inspect DIR --state ... [--accrued ...] [--t T] [--utility SPEC] [--json]
+    mocdqn figure2 DIR --out PNG [--state ...] [--objectives 0,1]
+    mocdqn demo [--out DIR]
+
+Bad input gets a one-line error naming the parameter and what is allowed, exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import signal
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class CLIError(ValueError):
+    pass
+
+
+def _known_errors() -> tuple[type[BaseException], ...]:
+    from .checkpoint import CheckpointError
+    from .config import ConfigError
+    from .envs import TaskError
+    from .support import SupportError
+    from .utilities import UtilityError
+
+    return (CLIError, CheckpointError, ConfigError, TaskError, SupportError, UtilityError)
+
+
+def _floats(name: str, text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(x) for x in str(text).replace(" ", "").split(",") if x != ""]
+    except ValueError:
+        raise CLIError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+
+
+def _ints(name: str, text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        return [int(x) for x in str(text).replace(" ", "").split(",") if x != ""]
+    except ValueError:
+        raise CLIError(f"{name}: expected comma-separated whole numbers, got {text!r}") from None
+
+
+def _add_task_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("env", help="environment: toy, fruit-tree, deep-sea-treasure (alias dst)")
+    p.add_argument("--objectives", help="objective indices to keep, e.g. 0,1,2 (fruit-tree; default 0,1,2)")
+    p.add_argument("--map", help="deep-sea-treasure map: default, concave, mirrored, mocac")
+    p.add_argument("--gamma", help="discount, one value or one per objective (default per environment)")
+    p.add_argument("--horizon", type=int, help="episode time limit in steps (default per environment)")
+
+
+def _task_from_args(args):
+    from .envs import make_task
+
+    gamma = _floats("gamma", args.gamma)
+    if gamma is not None and len(gamma) == 1:
+        gamma = gamma[0]
+    return make_task(args.env, objectives=_ints("objectives", args.objectives), map=args.map, gamma=gamma,
+                     horizon=args.horizon)
+
+
+def _add_config_args(p: argparse.ArgumentParser) -> None:
+    from .config import Config, field_docs
+
+    docs = field_docs()
+    g = p.add_argument_group("hyper-parameters (defaults per environment, see mocdqn.config.ENV_DEFAULTS)")
+    for f in dataclasses.fields(Config):
+        flag = "--" + f.name.replace("_", "-")
+        help_text = docs.get(f.name, "")
+        if f.type in ("bool", bool):
+            g.add_argument(flag, dest=f"hp_{f.name}", action=argparse.BooleanOptionalAction, default=None, help=help_text)
+        elif f.name == "hidden":
+            g.add_argument(flag, dest=f"hp_{f.name}", default=None, help=help_text + " Comma-separated, e.g. 256,256.")
+        else:
+            typ = int if f.type in ("int", int) else float
+            g.add_argument(flag, dest=f"hp_{f.name}", type=typ, default=None, metavar=typ.__name__.upper(), help=help_text)
+
+
+def _config_from_args(args, task):
+    from .config import default_config
+
+    overrides: dict[str, Any] = {}
+    for key, value in vars(args).items():
+        if key.startswith("hp_") and value is not None:
+            name = key[3:]
+            if name == "hidden":
+                value = tuple(_ints("hidden", value) or ())
+            overrides[name] = value
+    return default_config(task.name, **overrides)
+
+
+def _support_from_args(args, task):
+    from .support import Support
+
+    base = task.default_support()
+    d = task.n_objectives
+    v_min = _floats("v-min", args.v_min) or base["v_min"]
+    v_max = _floats("v-max", args.v_max) or base["v_max"]
+    n_atoms = _ints("n-atoms", args.n_atoms) or base["n_atoms"]
+    return Support(v_min=v_min, v_max=v_max, n_atoms=n_atoms, n_objectives=d)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .utilities import describe_utilities
+
+    parser = argparse.ArgumentParser(prog="mocdqn", description="Distributional multi-objective RL under ESR (MO-CDQN).",
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="utilities:\n" + describe_utilities())
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    tr = sub.add_parser("train", help="train MO-CDQN (or Distributed MO-CDQN with several --utility)",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        epilog="utilities:\n" + describe_utilities())
+    _add_task_args(tr)
+    tr.add_argument("--utility", action="append", required=True,
+                    help="utility spec or JSON, e.g. product, 'dst-debt:debt=20,deadline=19'; repeat for several learners")
+    tr.add_argument("--steps", type=int, required=True, help="environment steps (> 0)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", required=True, help="checkpoint directory (created; config.json + safetensors + logs)")
+    tr.add_argument("--algo", default=None, choices=["mo-cdqn", "distributed"],
+                    help="mo-cdqn (one --utility) or distributed (one learner per --utility); default from the count")
+    tr.add_argument("--v-min", help="support lower bounds, one per objective (default per environment)")
+    tr.add_argument("--v-max", help="support upper bounds")
+    tr.add_argument("--n-atoms", help="atoms per objective (>= 2)")
+    tr.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs (needs the extra)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_config_args(tr)
+
+    ev = sub.add_parser("evaluate", help="evaluate a checkpoint against the exact optimum")
+    ev.add_argument("dir")
+    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--seed", type=int, default=10_000)
+    ev.add_argument("--json", action="store_true")
+
+    op = sub.add_parser("optimum", help="the exact ESR optimum and an optimal trajectory (enumeration)")
+    _add_task_args(op)
+    op.add_argument("--utility", required=True)
+    op.add_argument("--json", action="store_true")
+
+    ins = sub.add_parser("inspect", help="the learned return distribution per action at a state")
+    ins.add_argument("dir")
+    ins.add_argument("--state", required=True, help="observation, comma-separated (toy: 0..5; fruit-tree/DST: row,col)")
+    ins.add_argument("--accrued", help="accumulated return, one per objective (default: along the greedy path, else 0)")
+    ins.add_argument("--t", type=int, help="time step (default: along the greedy path, else 0)")
+    ins.add_argument("--utility", help="score actions with this utility instead of the learner's")
+    ins.add_argument("--learner", type=int, help="learner index (multi-policy agents)")
+    ins.add_argument("--json", action="store_true")
+
+    fig = sub.add_parser("figure2", help="draw the paper's Figure-2 heatmaps (PNG) from a checkpoint")
+    fig.add_argument("dir")
+    fig.add_argument("--out", required=True, help="PNG file to write")
+    fig.add_argument("--state", help="observation (default: the start state)")
+    fig.add_argument("--objectives", default="0,1", help="two objectives: Y axis, X axis (default 0,1)")
+
+    demo = sub.add_parser("demo", help="train the toy MO-MDP (paper protocol), evaluate, draw Figure 2")
+    demo.add_argument("--out", default="runs/demo-toy")
+    demo.add_argument("--seed", type=int, default=0)
+    return parser
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=2, default=_json_default))
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(type(o).__name__)
+
+
+# ----------------------------------------------------------------- commands
+def cmd_train(args) -> int:
+    from .training import train_run
+    from .utilities import utility
+
+    if args.steps is None or args.steps <= 0:
+        raise CLIError(f"steps: must be a whole number > 0, got {args.steps}")
+    task = _task_from_args(args)
+    utilities = [utility(u, n_objectives=task.n_objectives) for u in args.utility]
+    algo = args.algo or ("distributed" if len(utilities) > 1 else "mo-cdqn")
+    if algo == "mo-cdqn" and len(utilities) != 1:
+        raise CLIError(f"utility: --algo mo-cdqn trains one utility, got {len(utilities)}; use --algo distributed")
+    config = _config_from_args(args, task)
+    support = _support_from_args(args, task)
+
+    stop = {"requested": False}
+
+    def on_sigint(signum, frame):
+        if stop["requested"]:
+            raise KeyboardInterrupt  # second Ctrl-C: leave now; the last complete checkpoint stays
+        stop["requested"] = True
+        print("\ninterrupt: finishing this step and saving a checkpoint (Ctrl-C again to quit at once)", file=sys.stderr)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        result = train_run(task, utilities, steps=args.steps, seed=args.seed, config=config, support=support,
+                           out=args.out, tensorboard=args.tensorboard, progress=not args.no_progress,
+                           algorithm="mo-cdqn" if algo == "mo-cdqn" else "distributed-mo-cdqn",
+                           should_stop=lambda: stop["requested"])
+    except KeyboardInterrupt:
+        print(f"interrupted; the last complete checkpoint in {args.out} is loadable", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    for ev in result.evaluations:
+        print(f"learner {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f}, softmax ESR {ev.softmax.esr:.4f}, "
+              f"optimum {ev.optimum:.4f}, fraction {ev.fraction_greedy:.4f}")
+    print(f"checkpoint: {args.out} ({result.agent.steps} steps)")
+    return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def cmd_evaluate(args) -> int:
+    from .checkpoint import load
+    from .evaluation import evaluate
+
+    if args.episodes <= 0:
+        raise CLIError(f"episodes: must be a whole number > 0, got {args.episodes}")
+    agent = load(args.dir)
+    evals = [evaluate(agent, m, args.episodes, seed=args.seed) for m in range(agent.n_learners)]
+    if args.json:
+        _print_json({"dir": str(args.dir), "steps": agent.steps, "objective_names": list(agent.task.objective_names),
+                     "evaluations": [e.to_json() for e in evals]})
+        return 0
+    print(f"{args.dir}: {agent.algorithm} on {agent.task.name} ({', '.join(agent.task.objective_names)}), {agent.steps} steps")
+    for ev in evals:
+        print(f"learner {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f} ({ev.fraction_greedy:.4f} of optimum "
+              f"{ev.optimum:.4f}), softmax ESR {ev.softmax.esr:.4f} ({ev.fraction_softmax:.4f}), {args.episodes} episodes")
+    return 0
+
+
+def cmd_optimum(args) -> int:
+    from .oracle import exact_optimum
+    from .utilities import utility
+
+    task = _task_from_args(args)
+    u = utility(args.utility, n_objectives=task.n_objectives)
+    opt = exact_optimum(task, u)
+    if args.json:
+        out = {"task": task.to_json(), "objective_names": list(task.objective_names), "utility": u.to_json()}
+        out.update(opt.to_json())
+        _print_json(out)
+        return 0
+    names = task.objective_names
+    print(f"{task.name} [{', '.join(names)}], gamma {list(task.gamma)}, utility {u.spec}")
+    print(f"exact ESR optimum: {opt.value:.6g} (worst policy: {opt.worst:.6g})")
+    print(f"optimal first action: {task.action_names[opt.first_action]}")
+    print("optimal trajectory:")
+    for s in opt.trajectory:
+        print(f"  t={s.t:<3d} state={s.state} action={task.action_names[s.action]:<6s} reward={_fmt(s.reward)}")
+    print(f"final return: {dict(zip(names, [round(x, 6) for x in opt.final_return]))}")
+    return 0
+
+
+def _fmt(vec) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in vec) + ")"
+
+
+def _parse_state(task, text: str):
+    import numpy as np
+
+    values = _floats("state", text)
+    obs = task.observation(task.initial_state())
+    shape = np.asarray(obs).shape
+    size = int(np.prod(shape)) if shape else 1
+    if len(values) != size:
+        raise CLIError(f"state: {task.name} observations have {size} value(s), got {len(values)}")
+    arr = np.asarray(values, dtype=np.asarray(obs).dtype).reshape(shape)
+    known = [np.asarray(task.observation(s)) for s in task.states()]
+    if not any(np.array_equal(arr, k) for k in known):
+        raise CLIError(f"state: {text!r} is not a reachable state of {task.name}")
+    return arr
+
+
+def cmd_inspect(args) -> int:
+    import numpy as np
+
+    from .checkpoint import load
+    from .evaluation import greedy_path
+
+    agent = load(args.dir)
+    obs = _parse_state(agent.task, args.state)
+    accrued = _floats("accrued", args.accrued)
+    t = args.t
+    source = "given"
+    if accrued is None or t is None:
+        path = greedy_path(agent, utility=args.utility, learner=args.learner)
+        hit = next((s for s in path if np.array_equal(np.asarray(s.obs), obs)), None)
+        if hit is not None:
+            accrued = accrued if accrued is not None else list(hit.accrued)
+            t = t if t is not None else hit.t
+            source = "greedy path"
+        else:
+            accrued = accrued if accrued is not None else [0.0] * agent.task.n_objectives
+            t = t if t is not None else 0
+            source = "default (state not on the greedy path)"
+    if t < 0:
+        raise CLIError(f"t: must be >= 0, got {t}")
+    dist = agent.return_distribution(obs, accrued, t, utility=args.utility, learner=args.learner)
+    if args.json:
+        out = dist.to_json()
+        out["state"] = obs.tolist()
+        out["accrued_source"] = source
+        _print_json(out)
+        return 0
+    names = agent.task.objective_names
+    print(f"state {obs.tolist()}, accrued {_fmt(dist.accrued)} ({source}), t={dist.t}")
+    print(f"learner {dist.learner} [{dist.learner_utility.spec}], scored by {dist.utility.spec} ({dist.answered_by})")
+    for a in range(dist.probs.shape[0]):
+        mark = "  <- ESR-greedy" if a == dist.greedy_action else ""
+        er = ", ".join(f"{n}={x:.4g}" for n, x in zip(names, dist.expected_return[a]))
+        print(f"  {agent.task.action_names[a]:<6s} E[Z]=({er})  E[u]={dist.expected_utility[a]:.4f}{mark}")
+        top = np.argsort(dist.probs[a])[::-1][:5]
+        atoms = "; ".join(f"{_fmt(dist.atoms[k])}: {dist.probs[a, k]:.3f}" for k in top if dist.probs[a, k] > 0.01)
+        print(f"         most probable atoms: {atoms}")
+    return 0
+
+
+def cmd_figure2(args) -> int:
+    from .checkpoint import load
+    from .plots import figure2
+
+    agent = load(args.dir)
+    obs = _parse_state(agent.task, args.state) if args.state else None
+    objs = _ints("objectives", args.objectives)
+    if len(objs) != 2 or any(not (0 <= o < agent.task.n_objectives) for o in objs) or objs[0] == objs[1]:
+        raise CLIError(f"objectives: two different indices in 0..{agent.task.n_objectives - 1}, got {args.objectives}")
+    path = figure2(agent, args.out, obs=obs, objectives=tuple(objs))
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .config import default_config
+    from .envs import make_task
+    from .plots import figure2
+    from .training import train_run
+    from .utilities import utility
+
+    task = make_task("toy")
+    u = utility("product", n_objectives=2)
+    steps = 2 * 1250  # the paper's 1,250 two-step episodes
+    print(f"training MO-CDQN on the toy MO-MDP, product utility, {steps} steps -> {args.out}")
+    result = train_run(task, [u], steps=steps, seed=args.seed, config=default_config("toy"), out=args.out, progress=True)
+    ev = result.evaluations[0]
+    print(f"greedy ESR {ev.greedy.esr:.3f} vs exact optimum {ev.optimum:.3f}; softmax ESR {ev.softmax.esr:.3f}")
+    dist = result.agent.return_distribution(task.observation(task.initial_state()), None, 0)
+    print(f"greedy first action: {task.action_names[dist.greedy_action]} (E[u] per action: {dist.expected_utility.round(3).tolist()})")
+    png = figure2(result.agent, Path(args.out) / "figure2.png")
+    print(f"Figure 2: {png}")
+    return 0
+
+
+COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "optimum": cmd_optimum, "inspect": cmd_inspect,
+            "figure2": cmd_figure2, "demo": cmd_demo}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except _known_errors() as e:
+        print(f"mocdqn {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""Hyper-parameters of MO-CDQN: one frozen dataclass, documented per field.
+
+The field docstrings become the CLI's ``--help``. Per-environment defaults live in
+:data:`ENV_DEFAULTS` and are applied by :func:`default_config`; anything given
+explicitly overrides them.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+
+class ConfigError(ValueError):
+    """A hyper-parameter is invalid; the message names it and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Config:
+    """MO-CDQN hyper-parameters (paper Sec. 4, Alg. 2-3; READING-NOTES items 2-4)."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the return-distribution network (ReLU MLP)."""
+    learning_rate: float = 5e-4
+    """Adam step size (at the start of training)."""
+    learning_rate_end: float | None = None
+    """If set, the step size decays linearly to this value over the training budget (annealing the noise of fitting stochastic targets)."""
+    batch_size: int = 64
+    """Transitions per gradient step."""
+    buffer_size: int = 100_000
+    """Replay capacity (transitions, each stored once and shared by every learner)."""
+    learning_starts: int = 1_000
+    """Environment steps collected before the first gradient step."""
+    train_frequency: int = 1
+    """Environment steps between gradient steps."""
+    gradient_steps: int = 1
+    """Gradient steps each time training happens."""
+    tau: float = 0.01
+    """Soft target update rate: theta' <- tau * theta + (1 - tau) * theta'."""
+    double_dqn: bool = False
+    """Select the bootstrap action a* with the online network (Double DQN) instead of the target network."""
+    temperature: float = 1.0
+    """Softmax temperature of the behaviour policy, in utility units (max subtracted before exp)."""
+    epsilon_start: float = 1.0
+    """Initial weight of uniform exploration mixed into the softmax policy."""
+    epsilon_end: float = 0.05
+    """Final weight of uniform exploration."""
+    exploration_fraction: float = 0.5
+    """Fraction of the training budget over which epsilon decays linearly."""
+    max_grad_norm: float = 10.0
+    """Gradient-norm clip, per learner."""
+    eval_every: int = 5_000
+    """Environment steps between evaluations (and checkpoints when training to a directory)."""
+    eval_episodes: int = 10
+    """Episodes per evaluation of each policy (greedy and softmax)."""
+    snapshot_every: int = 0
+    """Keep a snapshot of the learned distributions at the start state every this many steps (0: off)."""
+
+    def __post_init__(self) -> None:
+        def positive_int(name: str, allow_zero: bool = False) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if allow_zero else 1):
+                bound = ">= 0" if allow_zero else ">= 1"
+                raise ConfigError(f"{name}: must be a whole number {bound}, got {v!r}")
+
+        for name in ("batch_size", "buffer_size", "train_frequency", "gradient_steps", "eval_every", "eval_episodes"):
+            positive_int(name)
+        for name in ("learning_starts", "snapshot_every"):
+            positive_int(name, allow_zero=True)
+        if not self.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):
+            raise ConfigError(f"hidden: must be one or more layer widths >= 1, got {self.hidden!r}")
+        if any(h > 4096 for h in self.hidden):
+            raise ConfigError(f"hidden: layer widths must be <= 4096, got {self.hidden!r}")
+
+        def in_range(name: str, lo: float, hi: float, lo_open: bool = False) -> None:
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            ok = ok and (v > lo if lo_open else v >= lo) and v <= hi
+            if not ok:
+                bracket = "(" if lo_open else "["
+                raise ConfigError(f"{name}: must be in {bracket}{lo}, {hi}], got {v!r}")
+
+        in_range("learning_rate", 0.0, 1.0, lo_open=True)
+        if self.learning_rate_end is not None:
+            in_range("learning_rate_end", 0.0, 1.0)
+        in_range("tau", 0.0, 1.0, lo_open=True)
+        in_range("temperature", 0.0, 1e6, lo_open=True)
+        in_range("epsilon_start", 0.0, 1.0)
+        in_range("epsilon_end", 0.0, 1.0)
+        in_range("exploration_fraction", 0.0, 1.0)
+        in_range("max_grad_norm", 0.0, 1e9, lo_open=True)
+
+    def replace(self, **changes: Any) -> "Config":
+        return dataclasses.replace(self, **changes)
+
+    def to_json(self) -> dict:
+        out = dataclasses.asdict(self)
+        out["hidden"] = list(self.hidden)
+        return out
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> "Config":
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"config: unknown hyper-parameter(s) {sorted(unknown)}; allowed: {', '.join(sorted(known))}")
+        data = dict(data)
+        if "hidden" in data:
+            data["hidden"] = tuple(data["hidden"])
+        return cls(**data)
+
+
+def field_docs() -> dict[str, str]:
+    """Field name -> its docstring (the attribute docstring under each field)."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(Config))
+    docs: dict[str, str] = {}
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    for node, nxt in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
+            docs[node.target.id] = str(nxt.value.value)  # type: ignore[union-attr]
+    return docs
+
+
+#: Per-environment defaults (tuned here; see docs/hyperparameters in the README).
+ENV_DEFAULTS: dict[str, dict[str, Any]] = {
+    # 2-step episodes, 1,250 episodes in the paper's protocol. The stochastic branch is learned from
+    # samples: a warm softmax keeps visiting it, and an annealed step size lets the network settle on
+    # the empirical branch frequencies instead of chasing the last few batches.
+    "toy": dict(hidden=(64, 64), learning_rate=1e-3, learning_rate_end=1e-5, batch_size=64, buffer_size=10_000,
+                learning_starts=100, gradient_steps=2, tau=0.05, temperature=5.0, epsilon_start=1.0,
+                epsilon_end=0.1, exploration_fraction=0.5, eval_every=250, eval_episodes=50),
+    "fruit-tree": dict(hidden=(128, 64), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
+                       learning_starts=1_000, train_frequency=2, tau=0.01, temperature=1.0, epsilon_start=1.0,
+                       epsilon_end=0.05, exploration_fraction=0.3, eval_every=5_000, eval_episodes=10),
+    "deep-sea-treasure": dict(hidden=(256, 256), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
+                              learning_starts=1_000, train_frequency=2, tau=0.01, temperature=1.0,
+                              epsilon_start=1.0, epsilon_end=0.05, exploration_fraction=0.5,
+                              eval_every=5_000, eval_episodes=5),
+}
+
+
+def default_config(task_name: str, **overrides: Any) -> Config:
+    """The documented defaults for ``task_name`` (a canonical task name), with ``overrides``."""
+    base = dict(ENV_DEFAULTS.get(task_name, {}))
+    base.update({k: v for k, v in overrides.items() if v is not None})
+    known = {f.name for f in fields(Config)}
+    unknown = set(base) - known
+    if unknown:
+        raise ConfigError(f"config: unknown hyper-parameter(s) {sorted(unknown)}; allowed: {', '.join(sorted(known))}")
+    return Config(**base)

@@ -1,0 +1,60 @@
+"""Return-distribution networks for M learners computed as one batched network.
+
+Every layer holds stacked parameters ``[M, n_in, n_out]`` and runs as one
+``baddbmm`` for all learners, so M learners cost one forward and one backward pass
+(Distributed MO-CDQN) and M = 1 is plain single-policy MO-CDQN. Adam is
+element-wise, so one optimiser over the stacked tensors keeps independent state per
+learner.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import torch
+from torch import nn
+
+
+class StackedLinear(nn.Module):
+    """M independent affine maps ``[M, B, n_in] -> [M, B, n_out]``."""
+
+    def __init__(self, n_learners: int, n_in: int, n_out: int, generator: torch.Generator | None = None):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(n_learners, n_in, n_out))
+        self.bias = nn.Parameter(torch.empty(n_learners, 1, n_out))
+        # nn.Linear's default initialisation, per learner: U(-1/sqrt(n_in), 1/sqrt(n_in))
+        bound = 1.0 / math.sqrt(n_in)
+        with torch.no_grad():
+            self.weight.uniform_(-bound, bound, generator=generator)
+            self.bias.uniform_(-bound, bound, generator=generator)
+
+    def forward(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:
+        if learner is None:
+            return torch.baddbmm(self.bias, x, self.weight)
+        return torch.addmm(self.bias[learner], x, self.weight[learner])
+
+
+class DistributionNetwork(nn.Module):
+    """Features -> per learner, per action, logits over the K joint atoms.
+
+    ``forward(x [B, n_in]) -> [M, B, A, K]``; ``forward(x, learner=i) -> [B, A, K]``.
+    """
+
+    def __init__(self, n_learners: int, n_in: int, n_actions: int, n_atoms: int, hidden: Sequence[int],
+                 generator: torch.Generator | None = None):
+        super().__init__()
+        self.n_learners, self.n_in, self.n_actions, self.n_atoms = n_learners, n_in, n_actions, n_atoms
+        self.hidden = tuple(hidden)
+        widths = [n_in, *hidden, n_actions * n_atoms]
+        self.layers = nn.ModuleList(
+            StackedLinear(n_learners, a, b, generator) for a, b in zip(widths[:-1], widths[1:])
+        )
+
+    def forward(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:
+        B = x.shape[0]
+        h = x if learner is not None else x.unsqueeze(0).expand(self.n_learners, B, self.n_in)
+        for i, layer in enumerate(self.layers):
+            h = layer(h, learner)
+            if i < len(self.layers) - 1:
+                h = torch.relu(h)
+        return h.reshape(*h.shape[:-1], self.n_actions, self.n_atoms)

@@ -1,0 +1,347 @@
+"""Exact ESR oracle: expectimax over (state, accrued return, t), the yardstick of every learning test.
+
+Under the Expected Scalarized Return the optimal action depends on what has been collected so far and
+on the time step (READING-NOTES item 3), so the value is defined on the tree of (state, acc, t):
+
+    V(s, acc, t) = u(acc)                                                   if the episode has ended
+                 = max_a  sum_{s'} p(s' | s, a) V(s', acc + gamma^t r, t + 1)   otherwise
+
+where the episode ends when a transition terminates or when t reaches the task's horizon (truncation),
+gamma^t is taken per objective, and acc starts at 0, t at 0 (or at the values a query gives). The
+same recursion with min gives the worst ESR over policies, for normalised scores.
+
+Nodes are memoised on (state, acc rounded to `decimals`, t); ended episodes on the rounded acc alone
+(their value is u(acc)), and their utilities are evaluated in one batch per query. The memo lives in
+an `Oracle` object, one per (task, utility); the module functions build a fresh one per call.
+
+Ties between actions (within a relative 1e-9) go to the lowest action index.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+import torch
+
+from mocdqn.envs.tasks import Task
+
+Utility = Callable[[torch.Tensor], torch.Tensor]  # u(returns [..., d]) -> [...], batched
+_NodeKey = tuple[Hashable, tuple[float, ...], int]  # (state, rounded accrued return, t)
+_Child = tuple[float, bool, Hashable, tuple[float, ...]]  # (prob, ends episode, node or leaf key, reward)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of a trajectory: in `state` at time `t`, having accrued `accrued` (discounted, before
+    this step), take `action` and receive the (undiscounted) `reward` of the kept objectives."""
+
+    state: Hashable
+    action: int
+    reward: tuple[float, ...]
+    accrued: tuple[float, ...]
+    t: int
+
+    def to_json(self) -> dict:
+        return {
+            "state": list(self.state),
+            "action": self.action,
+            "reward": list(self.reward),
+            "accrued": list(self.accrued),
+            "t": self.t,
+        }
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """The exact ESR optimum from a start (state, accrued, t)."""
+
+    value: float  # max over policies of E[u(G)]
+    first_action: int
+    trajectory: tuple[Step, ...]  # an optimal trajectory; stochastic steps follow the most probable successor
+    final_return: tuple[float, ...]  # the (discounted, accrued-inclusive) return at the end of `trajectory`
+    worst: float  # min over policies of E[u(G)]
+
+    def to_json(self) -> dict:
+        return {
+            "value": self.value,
+            "first_action": self.first_action,
+            "trajectory": [step.to_json() for step in self.trajectory],
+            "final_return": list(self.final_return),
+            "worst": self.worst,
+        }
+
+
+class Oracle:
+    """Exact ESR solver for one task and one utility; memo tables are shared by its queries only."""
+
+    def __init__(self, task: Task, utility: Utility, *, decimals: int = 9):
+        self.task = task
+        self.utility = utility
+        self.decimals = decimals
+        self._discounts: dict[int, tuple[float, ...]] = {}
+        self._model: dict[tuple[Hashable, int], tuple[tuple[float, Hashable, tuple[float, ...], bool], ...]] = {}
+        self._acc: dict[_NodeKey, tuple[float, ...]] = {}
+        self._edges: dict[_NodeKey, tuple[tuple[_Child, ...], ...]] = {}  # per action
+        self._q_best: dict[_NodeKey, np.ndarray] = {}
+        self._q_worst: dict[_NodeKey, np.ndarray] = {}
+        self._v_best: dict[_NodeKey, float] = {}
+        self._v_worst: dict[_NodeKey, float] = {}
+        self._leaf_acc: dict[tuple[float, ...], tuple[float, ...]] = {}
+        self._leaf_value: dict[tuple[float, ...], float] = {}
+
+    # ---- queries ---------------------------------------------------------------------------------
+
+    def value(self, state: Any = None, accrued: Optional[Sequence[float]] = None, t: int = 0) -> float:
+        """Exact ESR optimum E[u(accrued + gamma^t Z)] from (state, accrued, t)."""
+        root = self._solve(state, accrued, t)
+        return self._v_best[root]
+
+    def action_values(self, state: Any, accrued: Optional[Sequence[float]] = None, t: int = 0) -> np.ndarray:
+        """float64 [n_actions]: exact ESR of taking each action, then acting optimally."""
+        return self._q_best[self._solve(state, accrued, t)].copy()
+
+    def optimal_action(self, state: Any, accrued: Optional[Sequence[float]] = None, t: int = 0) -> int:
+        return _argmax(self._q_best[self._solve(state, accrued, t)])
+
+    def optimum(self, state: Any = None, accrued: Optional[Sequence[float]] = None, t: int = 0) -> Optimum:
+        root = self._solve(state, accrued, t)
+        steps, key = [], root
+        while True:
+            action = _argmax(self._q_best[key])
+            children = self._edges[key][action]
+            prob, ends, child, reward = max(children, key=lambda c: c[0])  # max() keeps the first of ties
+            steps.append(Step(state=key[0], action=action, reward=reward, accrued=self._acc[key], t=key[2]))
+            if ends:
+                final = self._leaf_acc[child]
+                break
+            key = child
+        return Optimum(
+            value=self._v_best[root],
+            first_action=steps[0].action,
+            trajectory=tuple(steps),
+            final_return=final,
+            worst=self._v_worst[root],
+        )
+
+    def return_distribution(
+        self, state: Any, action: int, accrued: Optional[Sequence[float]] = None, t: int = 0
+    ) -> list[tuple[float, tuple[float, ...]]]:
+        """The exact distribution of the future return Z(state, action) = sum_k gamma^k r_{t+k} (discounted
+        from t, as the critic learns it: the episode's return is accrued + gamma^t Z) when taking `action`
+        and then following this utility's ESR-optimal policy given `accrued`.
+
+        Returns [(probability, return vector), ...], duplicates merged, sorted by return vector.
+        """
+        root = self._solve(state, accrued, t)
+        action = int(action)
+        if not 0 <= action < self.task.n_actions:
+            raise ValueError(f"action: must be in 0..{self.task.n_actions - 1}, got {action}")
+        leaves: dict[tuple[float, ...], float] = defaultdict(float)
+        layer: dict[_NodeKey, float] = defaultdict(float)
+        for p, ends, child, _ in self._edges[root][action]:
+            (leaves if ends else layer)[child] += p
+        while layer:  # every node of a layer has the same t, so a layer's successors form the next one
+            following: dict[_NodeKey, float] = defaultdict(float)
+            for key, mass in layer.items():
+                for p, ends, child, _ in self._edges[key][_argmax(self._q_best[key])]:
+                    (leaves if ends else following)[child] += mass * p
+            layer = following
+        root_acc, discount = self._acc[root], self._discount(root[2])
+        merged: dict[tuple[float, ...], list] = {}
+        for leaf, mass in leaves.items():
+            future = tuple((x - x0) / g for x, x0, g in zip(self._leaf_acc[leaf], root_acc, discount))
+            merged.setdefault(self._round(future), [0.0, future])[0] += mass
+        return sorted(((mass, future) for mass, future in merged.values()), key=lambda pf: pf[1])
+
+    # ---- solver ----------------------------------------------------------------------------------
+
+    def _round(self, acc: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(round(x, self.decimals) + 0.0 for x in acc)  # + 0.0 turns -0.0 into 0.0
+
+    def _discount(self, t: int) -> tuple[float, ...]:
+        if t not in self._discounts:
+            self._discounts[t] = tuple(g**t for g in self.task.gamma)
+        return self._discounts[t]
+
+    def _outcomes(self, state: Hashable, action: int):
+        key = (state, action)
+        if key not in self._model:
+            self._model[key] = tuple(
+                (p, s2, tuple(float(x) for x in r), term) for p, s2, r, term in self.task.transitions(state, action)
+            )
+        return self._model[key]
+
+    def _root(self, state: Any, accrued: Optional[Sequence[float]], t: int) -> _NodeKey:
+        task = self.task
+        state = task.initial_state() if state is None else tuple(int(x) for x in np.asarray(state).reshape(-1))
+        acc = (0.0,) * task.n_objectives if accrued is None else tuple(float(x) for x in np.asarray(accrued).reshape(-1))
+        if len(acc) != task.n_objectives:
+            raise ValueError(f"accrued: needs {task.n_objectives} values (one per objective), got {len(acc)}")
+        if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t < task.horizon:
+            raise ValueError(f"t: must be an integer in 0..{task.horizon - 1} (the episode ends at the horizon), got {t!r}")
+        key = (state, self._round(acc), int(t))
+        self._acc.setdefault(key, acc)
+        return key
+
+    def _solve(self, state: Any, accrued: Optional[Sequence[float]], t: int) -> _NodeKey:
+        root = self._root(state, accrued, t)
+        if root in self._v_best:
+            return root
+        horizon, n_actions = self.task.horizon, self.task.n_actions
+        # Forward: expand every node not yet valued (a node reached twice is expanded once).
+        expanded: list[_NodeKey] = []
+        seen: set[_NodeKey] = set()
+        new_leaves: list[tuple[float, ...]] = []
+        stack = [root]
+        while stack:
+            key = stack.pop()
+            if key in seen or key in self._v_best:
+                continue
+            seen.add(key)
+            state_, _, t_ = key
+            acc, discount = self._acc[key], self._discount(t_)
+            per_action = []
+            for action in range(n_actions):
+                children = []
+                for p, next_state, reward, terminated in self._outcomes(state_, action):
+                    acc2 = tuple(x + g * r for x, g, r in zip(acc, discount, reward))
+                    acc_key = self._round(acc2)
+                    if terminated or t_ + 1 >= horizon:
+                        if acc_key not in self._leaf_value and acc_key not in self._leaf_acc:
+                            new_leaves.append(acc_key)
+                        self._leaf_acc.setdefault(acc_key, acc2)
+                        children.append((p, True, acc_key, reward))
+                    else:
+                        child = (next_state, acc_key, t_ + 1)
+                        self._acc.setdefault(child, acc2)
+                        if child not in seen and child not in self._v_best:
+                            stack.append(child)
+                        children.append((p, False, child, reward))
+                per_action.append(tuple(children))
+            self._edges[key] = tuple(per_action)
+            expanded.append(key)
+        # Ended episodes: one batched call of the utility.
+        pending = [leaf for leaf in new_leaves if leaf not in self._leaf_value]
+        if pending:
+            for leaf, u in zip(pending, self._utility([self._leaf_acc[leaf] for leaf in pending])):
+                self._leaf_value[leaf] = u
+        # Backward: children live at t + 1, so decreasing t values every child before its parent.
+        expanded.sort(key=lambda k: k[2], reverse=True)
+        leaf_value, v_best, v_worst = self._leaf_value, self._v_best, self._v_worst
+        for key in expanded:
+            best = np.empty(n_actions)
+            worst = np.empty(n_actions)
+            for action, children in enumerate(self._edges[key]):
+                hi = lo = 0.0
+                for p, ends, child, _ in children:
+                    if ends:
+                        hi += p * leaf_value[child]
+                        lo += p * leaf_value[child]
+                    else:
+                        hi += p * v_best[child]
+                        lo += p * v_worst[child]
+                best[action], worst[action] = hi, lo
+            self._q_best[key], self._q_worst[key] = best, worst
+            v_best[key], v_worst[key] = float(best.max()), float(worst.min())
+        return root
+
+    def _utility(self, returns: list[tuple[float, ...]]) -> list[float]:
+        x = torch.tensor(returns, dtype=torch.float64)
+        with torch.no_grad():
+            try:
+                out = self.utility(x)
+            except RuntimeError:
+                # float64 keeps the oracle exact, but a utility holding float32 weights may refuse it
+                # (e.g. in a matmul); fall back to float32 rather than fail.
+                out = self.utility(x.to(torch.float32))
+        out = torch.as_tensor(out).reshape(-1)
+        if out.numel() != len(returns):
+            raise ValueError(
+                f"utility: must map returns [N, {x.shape[1]}] to [N] values, got {out.numel()} values for N={len(returns)}"
+            )
+        return out.to(torch.float64).tolist()
+
+
+def _argmax(q: np.ndarray) -> int:
+    """First action within a relative 1e-9 of the best, so float noise does not break ties at random."""
+    best = float(q.max())
+    return int(np.flatnonzero(q >= best - 1e-9 * max(1.0, abs(best)))[0])
+
+
+# ---- module-level API: a fresh Oracle (fresh memo tables) per call ----------------------------------
+
+
+def exact_optimum(
+    task: Task, utility: Utility, *, state: Any = None, accrued: Optional[Sequence[float]] = None, t: int = 0
+) -> Optimum:
+    """The exact ESR optimum, an optimal trajectory and the worst ESR, from the initial state by default."""
+    return Oracle(task, utility).optimum(state, accrued, t)
+
+
+def action_values(task: Task, utility: Utility, state: Any, accrued: Optional[Sequence[float]], t: int) -> np.ndarray:
+    """float64 [n_actions]: the exact ESR of taking each action in (state, accrued, t), then acting optimally."""
+    return Oracle(task, utility).action_values(state, accrued, t)
+
+
+def optimal_action(task: Task, utility: Utility, state: Any, accrued: Optional[Sequence[float]], t: int) -> int:
+    return Oracle(task, utility).optimal_action(state, accrued, t)
+
+
+def return_distribution(
+    task: Task,
+    state: Any,
+    action: int,
+    *,
+    utility: Utility,
+    accrued: Optional[Sequence[float]] = None,
+    t: int = 0,
+) -> list[tuple[float, tuple[float, ...]]]:
+    """See `Oracle.return_distribution`: [(probability, future return vector)], probabilities summing to 1."""
+    return Oracle(task, utility).return_distribution(state, action, accrued, t)
+
+
+def fraction_of_optimum(esr: float, optimum: float) -> float:
+    """A learned policy's ESR as a fraction of the optimum: 1 is optimal, lower is worse.
+
+    optimum > 0: esr / optimum (negative when the policy scores below zero, e.g. the DST
+    penalty, so that the number still orders policies).
+    optimum < 0: optimum / esr when esr < 0, a magnitude ratio (esr -> -inf gives 0); an
+    esr at or above zero would beat the optimum and can only be evaluation noise: 1.
+    optimum == 0: nan (no ratio exists); `normalised_score` (which needs the worst ESR)
+    is defined in every case.
+    """
+    esr, optimum = float(esr), float(optimum)
+    if optimum > 0:
+        return esr / optimum
+    if optimum < 0:
+        return optimum / esr if esr < 0 else 1.0
+    return math.nan
+
+
+def normalised_score(esr: float, optimum: float, worst: float) -> float:
+    """(esr - worst) / (optimum - worst): 1 optimal, 0 as bad as any policy can be; nan if optimum == worst.
+
+    Unlike `fraction_of_optimum` it is defined whatever the signs, e.g. for the DST debt utility whose
+    failures score a large negative penalty.
+    """
+    esr, optimum, worst = float(esr), float(optimum), float(worst)
+    return (esr - worst) / (optimum - worst) if optimum != worst else math.nan
+
+
+__all__ = [
+    "Optimum",
+    "Oracle",
+    "Step",
+    "Utility",
+    "action_values",
+    "exact_optimum",
+    "fraction_of_optimum",
+    "normalised_score",
+    "optimal_action",
+    "return_distribution",
+]

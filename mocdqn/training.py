@@ -1,0 +1,317 @@
+r"""Training MO-CDQN (Alg. 2-3) and Distributed MO-CDQN (Alg. 1) as one loop over M learners.
+
+Per environment step every learner proposes an action from its own ESR softmax policy
+(with some uniform exploration mixed in, READING-NOTES item 13); one proposal is taken
+at random, and the transition goes once into the shared replay. Per gradient step one
+batch is drawn for all learners and each learner bootstraps with its own greedy action
+
+.. math:: a^* = \arg\max_a \mathbb{E}_{z \sim Z_{\theta'}(s', a)}\, u(G'_{acc} + \gamma^{t+1} z),
+          \qquad G'_{acc} = G_{acc} + \gamma^t r
+
+(READING-NOTES item 2), projects ``r + gamma * Z(s', a*)`` onto the grid and minimises the
+cross-entropy to ``Z_theta(s, a)``. Episodes cut at the task's horizon end there: the
+network sees the time step, so the horizon is part of the (time-augmented) MDP and the
+last transition is terminal.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+
+from .agent import Agent, expected_utilities, mask_illegal, softmax_policy, translated_atoms
+from .config import Config
+from .evaluation import Evaluation, evaluate
+from .projection import project
+from .replay import Batch, ReplayBuffer
+from .support import Support
+
+
+@dataclass(frozen=True)
+class UpdateStats:
+    loss: np.ndarray          # [M] cross-entropy per learner
+    grad_norm: np.ndarray     # [M] before clipping
+
+
+def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tensor, next_accrued: torch.Tensor,
+                        t_next: torch.Tensor, rewards: torch.Tensor, dones: torch.Tensor,
+                        legal_next: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Alg. 3, lines 4-6, for every learner: bootstrap action and projected target.
+
+    Args:
+        p_next: ``[M, B, A, K]`` target-network distributions at s'.
+        p_select: ``[M, B, A, K]`` distributions that choose a* (``p_next``, or the online
+            network's for Double DQN).
+        next_accrued: ``[B, d]`` ``G_acc + gamma^t r``; t_next: ``[B]`` ``t + 1``.
+        rewards: ``[B, d]``; dones: ``[B]`` 1 where the episode ended.
+        legal_next: ``[B, A]`` legal actions at s', or None (all legal).
+    Returns:
+        ``a_star [M, B]`` and ``target [M, B, K]``: ``Phi(r + gamma Z(s', a*))`` with
+        ``a* = argmax_a E u_m(G'_acc + gamma^(t+1) z)``, ``z ~ p_select(s', a)``.
+    """
+    M, B, _, K = p_next.shape
+    gamma = agent.gamma
+    ret = translated_atoms(agent.atoms, next_accrued, t_next, gamma)            # [B, K, d]
+    q = expected_utilities(p_select, ret, agent.utilities)                      # [M, B, A]
+    if legal_next is not None:
+        q = mask_illegal(q, legal_next)
+    a_star = q.argmax(-1)                                                       # [M, B]
+    p_star = p_next.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
+    discounts = (gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]).expand(B, -1)
+    target = project(p_star.reshape(M * B, K), rewards.repeat(M, 1), discounts.repeat(M, 1),
+                     agent.support).reshape(M, B, K)
+    return a_star, target
+
+
+class Trainer:
+    """Owns everything training needs beyond the agent: target network, optimiser, replay, RNG, env."""
+
+    def __init__(self, agent: Agent, seed: int = 0):
+        self.agent = agent
+        self.config: Config = agent.config
+        self.seed = seed
+        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.target = copy.deepcopy(agent.network)
+        for p in self.target.parameters():
+            p.requires_grad_(False)
+        self._params = list(agent.network.parameters())
+        self._target_params = list(self.target.parameters())
+        self.optimizer = torch.optim.Adam(self._params, lr=self.config.learning_rate, foreach=True)
+        self.env = agent.task.make_env()
+        obs, _ = self.env.reset(seed=seed)
+        self.obs_shape = np.asarray(obs).shape
+        self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives)
+        self.gamma_np = np.asarray(agent.task.gamma, dtype=np.float64)
+        self._obs = obs
+        self._accrued = np.zeros(agent.task.n_objectives)
+        self._t = 0
+        self.episodes = 0
+        self.gradient_steps = 0
+        self.total_steps = 1  # set by run(); used by the exploration schedule
+        self.last_stats: UpdateStats | None = None
+
+    # ------------------------------------------------------------- behaviour
+    def epsilon(self, step: int) -> float:
+        c = self.config
+        span = c.exploration_fraction * self.total_steps
+        if span <= 0:
+            return c.epsilon_end
+        frac = min(1.0, step / span)
+        return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+
+    def behaviour_action(self, step: int) -> tuple[int, np.ndarray]:
+        """Each learner proposes an action from its softmax policy; one proposal is picked at random."""
+        agent = self.agent
+        q = agent.scores(np.asarray(self._obs)[None], self._accrued[None], np.array([self._t]))[:, 0]  # [M, A]
+        pi = softmax_policy(q.double(), self.config.temperature, self.epsilon(step)).numpy()            # [M, A]
+        u = self.rng.random(agent.n_learners)
+        proposals = np.minimum((pi.cumsum(-1) < u[:, None]).sum(-1), agent.task.n_actions - 1)
+        chosen = int(proposals[self.rng.integers(agent.n_learners)])
+        return chosen, proposals
+
+    def env_step(self, step: int) -> dict | None:
+        """One environment step; returns episode info when an episode ends."""
+        a, _ = self.behaviour_action(step)
+        next_obs, r, terminated, truncated, _ = self.env.step(a)
+        r = np.asarray(r, dtype=np.float64)
+        done = bool(terminated or truncated)
+        self.replay.add(self._obs, self._accrued, self._t, a, r, next_obs, done)
+        self._accrued = self._accrued + self.gamma_np ** self._t * r
+        self._t += 1
+        info = None
+        if done:
+            self.episodes += 1
+            info = {"episode": self.episodes, "return": self._accrued.copy(), "length": self._t}
+            self._obs, _ = self.env.reset()
+            self._accrued = np.zeros_like(self._accrued)
+            self._t = 0
+        else:
+            self._obs = next_obs
+        return info
+
+    # --------------------------------------------------------------- update
+    def update(self, batch: Batch) -> UpdateStats:
+        """Algorithm 3 for all M learners at once on one shared batch."""
+        agent, cfg = self.agent, self.config
+        B = len(batch.actions)
+        M = agent.n_learners
+        gamma = agent.gamma
+        accrued = torch.as_tensor(batch.accrued)
+        t = torch.as_tensor(batch.t)
+        rewards = torch.as_tensor(batch.rewards)
+        dones = torch.as_tensor(batch.dones)
+        next_accrued = accrued + gamma[None, :] ** t.float()[:, None] * rewards
+        x = agent.features(batch.obs, batch.accrued, batch.t)
+        x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
+        with torch.no_grad():
+            p_next = torch.softmax(self.target(x_next), dim=-1)                     # [M, B, A, K]
+            p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
+            legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
+            _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal)
+        logits = agent.network(x)                                                   # [M, B, A, K]
+        a = torch.as_tensor(batch.actions)
+        logits_a = logits.gather(2, a[None, :, None, None].expand(M, B, 1, logits.shape[-1]))[:, :, 0]
+        loss_per = -(target * torch.log_softmax(logits_a, dim=-1)).sum(-1).mean(-1)  # [M]
+        self.optimizer.zero_grad(set_to_none=True)
+        # summing keeps each learner's gradient its own mean loss: learners share nothing
+        loss_per.sum().backward()
+        norms = self._clip_per_learner(cfg.max_grad_norm)
+        self.optimizer.step()
+        self._soft_update(cfg.tau)
+        self.gradient_steps += 1
+        return UpdateStats(loss_per.detach().numpy(), norms)
+
+    def _set_learning_rate(self, step: int) -> None:
+        cfg = self.config
+        if cfg.learning_rate_end is None:
+            return
+        frac = min(1.0, step / max(1, self.total_steps))
+        lr = cfg.learning_rate + frac * (cfg.learning_rate_end - cfg.learning_rate)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+
+    def _clip_per_learner(self, max_norm: float) -> np.ndarray:
+        """Clip each learner's gradient norm on its own (a global norm would couple the learners)."""
+        grads = [p.grad for p in self._params]
+        sq = torch.stack([g.reshape(g.shape[0], -1).pow(2).sum(1) for g in grads]).sum(0)  # [M]
+        norms = sq.sqrt()
+        if bool((norms > max_norm).any()):
+            scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+            for g in grads:
+                g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
+        return norms.numpy()
+
+    def _soft_update(self, tau: float) -> None:
+        with torch.no_grad():
+            torch._foreach_lerp_(self._target_params, self._params, tau)
+
+    # ----------------------------------------------------------------- loop
+    def run(self, steps: int, *, on_step: Callable[[int, "Trainer"], None] | None = None,
+            on_eval: Callable[[int, list[Evaluation], "Trainer"], None] | None = None,
+            on_episode: Callable[[int, dict], None] | None = None, start: int = 0,
+            evaluate_at_end: bool = True) -> list[Evaluation]:
+        """Train for ``steps`` environment steps (counting from ``start``)."""
+        cfg = self.config
+        self.total_steps = start + steps
+        last: list[Evaluation] = []
+        for step in range(start + 1, start + steps + 1):
+            info = self.env_step(step)
+            if info is not None and on_episode is not None:
+                on_episode(step, info)
+            if step > cfg.learning_starts and step % cfg.train_frequency == 0:
+                self._set_learning_rate(step)
+                for _ in range(cfg.gradient_steps):
+                    self.last_stats = self.update(self.replay.sample(cfg.batch_size, self.rng))
+            self.agent.steps = step
+            if on_step is not None:
+                on_step(step, self)
+            final = step == start + steps
+            if step % cfg.eval_every == 0 or (final and evaluate_at_end):
+                last = self.evaluate_all()
+                if on_eval is not None:
+                    on_eval(step, last, self)
+        return last
+
+    def evaluate_all(self) -> list[Evaluation]:
+        return [evaluate(self.agent, m, self.config.eval_episodes, seed=10_000 + self.seed)
+                for m in range(self.agent.n_learners)]
+
+
+def new_agent(task, utilities: Sequence, config: Config, support: Support | None = None, seed: int = 0,
+              algorithm: str | None = None) -> Agent:
+    if support is None:
+        support = Support(**task.default_support())
+    return Agent(task, support, list(utilities), config, seed=seed, algorithm=algorithm)
+
+
+@dataclass
+class TrainResult:
+    agent: Agent
+    evaluations: list[Evaluation]
+    interrupted: bool
+    wall_clock_s: float
+    directory: Path | None
+
+
+class _Stop(Exception):
+    pass
+
+
+def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: Config | None = None,
+              support: Support | None = None, out: str | Path | None = None, tensorboard: bool = False,
+              progress: bool = False, algorithm: str | None = None, should_stop: Callable[[], bool] | None = None,
+              on_eval: Callable[[int, list[Evaluation]], None] | None = None) -> TrainResult:
+    """Train, log and checkpoint: the CLI's and the dashboard's entry point.
+
+    With ``out``, metrics go to ``out/metrics.jsonl`` and ``out/eval.csv`` and a checkpoint
+    is written at every evaluation and at the end (atomically). ``should_stop`` is polled
+    after every step; when it returns True the run saves a checkpoint and returns with
+    ``interrupted=True``.
+    """
+    from .checkpoint import save
+    from .config import default_config
+    from .metrics import MetricsLogger
+    from .utilities import utility as make_utility
+
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps <= 0:
+        raise ValueError(f"steps: must be a whole number > 0, got {steps!r}")
+    config = config or default_config(task.name)
+    utilities = [make_utility(u, n_objectives=task.n_objectives) for u in utilities]
+    agent = new_agent(task, utilities, config, support, seed=seed, algorithm=algorithm)
+    trainer = Trainer(agent, seed=seed)
+    logger = MetricsLogger(out, task.objective_names, tensorboard=tensorboard) if out is not None else None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, unit="step", dynamic_ncols=True, desc=f"{agent.algorithm} {task.name}")
+    state = {"last_eval": "", "loss": float("nan")}
+    t0 = time.perf_counter()
+
+    def on_step(step: int, tr: Trainer) -> None:
+        if bar is not None:
+            bar.update(1)
+            if step % 100 == 0:
+                if tr.last_stats is not None:
+                    state["loss"] = float(tr.last_stats.loss.mean())
+                bar.set_postfix_str(f"ep {tr.episodes} loss {state['loss']:.3f} eps {tr.epsilon(step):.2f}{state['last_eval']}")
+        if logger is not None and step % 1000 == 0 and tr.last_stats is not None:
+            logger.log(step, {"losses/cross_entropy": float(tr.last_stats.loss.mean()),
+                              "losses/grad_norm": float(tr.last_stats.grad_norm.mean()),
+                              "charts/epsilon": tr.epsilon(step), "charts/episodes": tr.episodes,
+                              "charts/steps_per_second": step / max(time.perf_counter() - t0, 1e-9)})
+        if should_stop is not None and should_stop():
+            raise _Stop
+
+    def eval_hook(step: int, evals: list[Evaluation], tr: Trainer) -> None:
+        fr = [e.fraction_greedy for e in evals]
+        state["last_eval"] = f" | ESR/opt {min(fr):.3f}" if len(fr) > 1 else f" | ESR {evals[0].greedy.esr:.3f}/{evals[0].optimum:.3f}"
+        if logger is not None:
+            logger.log_eval(step, evals)
+        if out is not None:
+            save(agent, out, target=tr.target, extra={"episodes": tr.episodes,
+                                                      "evaluations": [e.to_json() for e in evals]})
+        if on_eval is not None:
+            on_eval(step, evals)
+
+    interrupted = False
+    evaluations: list[Evaluation] = []
+    try:
+        evaluations = trainer.run(steps, on_step=on_step, on_eval=eval_hook)
+    except _Stop:
+        interrupted = True
+        evaluations = trainer.evaluate_all()
+        eval_hook(agent.steps, evaluations, trainer)
+    finally:
+        if bar is not None:
+            bar.close()
+        if logger is not None:
+            logger.close()
+    return TrainResult(agent, evaluations, interrupted, time.perf_counter() - t0, Path(out) if out else None)

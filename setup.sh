@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Sets up mocdqn on a fresh machine (idempotent): a virtualenv in .venv with the CPU
+# build of torch installed first (a plain `torch` requirement would pull a multi-GB
+# CUDA build), then the package and its test tools.
+set -euo pipefail
+cd "$(dirname "$0")"
+PYTHON=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+    "$PYTHON" -m venv .venv
+fi
+export PIP_DISABLE_PIP_VERSION_CHECK=1
+.venv/bin/python -m pip install -q "torch==2.13.0"
+.venv/bin/python -m pip install -q -e ".[dev]"
+echo "setup: ok ($(.venv/bin/python -c 'import torch, mocdqn; print("mocdqn", mocdqn.__version__, "torch", torch.__version__)'))"

@@ -1,0 +1,149 @@
+"""The command line: commands work, bad input is one line naming the parameter (exit 2), Ctrl-C is safe."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import mocdqn
+from mocdqn.cli import main
+
+MOCDQN = [sys.executable, "-m", "mocdqn.cli"]
+
+
+def run_main(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["optimum", "pong", "--utility", "product"], "env"),
+        (["optimum", "dst", "--map", "atlantis", "--utility", "product"], "map"),
+        (["optimum", "toy", "--utility", "produkt"], "utility"),
+        (["optimum", "toy", "--utility", "expr:r0 *"], "expr"),
+        (["optimum", "toy", "--utility", "expr:__import__('os')"], "__import__"),
+        (["optimum", "toy", "--utility", "expr:r0.real"], "attribute"),
+        (["optimum", "toy", "--utility", "expr:9**9**9"], "exponent"),
+        (["optimum", "fruit-tree", "--objectives", "0,9", "--utility", "product"], "objectives"),
+        (["optimum", "toy", "--gamma", "1.5", "--utility", "product"], "gamma"),
+        (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--n-atoms", "1,12"], "n_atoms"),
+        (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--v-min", "5,0", "--v-max", "5,11"], "v_min"),
+        (["train", "toy", "--utility", "product", "--steps", "0", "--out", "X"], "steps"),
+        (["train", "toy", "--utility", "product", "--steps", "-5", "--out", "X"], "steps"),
+        (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--tau", "2"], "tau"),
+        (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--utility", "max", "--algo", "mo-cdqn"], "utility"),
+    ],
+)
+def test_bad_input_is_one_line_naming_the_parameter(capsys, tmp_path, monkeypatch, argv, needle):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, *argv)
+    assert code == 2
+    lines = [line for line in err.strip().splitlines() if line]
+    assert len(lines) == 1, err
+    assert needle in lines[0]
+    assert "Traceback" not in err
+    assert not (tmp_path / "X").exists()
+
+
+def test_console_script_exit_status_and_no_traceback(tmp_path):
+    proc = subprocess.run([*MOCDQN, "optimum", "dst", "--map", "nowhere", "--utility", "product"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "map" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_optimum_json_and_text(capsys):
+    code, out, _ = run_main(capsys, "optimum", "dst", "--utility", "dst-debt:debt=20,deadline=17", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["value"] == pytest.approx(2.4, abs=1e-5)
+    assert data["objective_names"] == ["treasure", "time"]
+    assert data["final_return"] == pytest.approx([22.4, -17], abs=1e-5)
+    code, out, _ = run_main(capsys, "optimum", "toy", "--utility", "product")
+    assert code == 0 and "exact ESR optimum: 15" in out and "optimal first action: a0" in out
+
+
+def test_train_evaluate_inspect_figure2(capsys, tmp_path):
+    out_dir = tmp_path / "toy"
+    code, out, _ = run_main(capsys, "train", "toy", "--utility", "product", "--steps", "300", "--seed", "1",
+                            "--out", str(out_dir), "--no-progress", "--eval-every", "150", "--eval-episodes", "4")
+    assert code == 0, out
+    assert (out_dir / "config.json").exists() and (out_dir / "eval.csv").exists() and (out_dir / "metrics.jsonl").exists()
+    rows = (out_dir / "eval.csv").read_text().splitlines()
+    assert rows[0].startswith("step,learner,utility,esr_greedy") and rows[0].endswith("greedy_return_r0,greedy_return_r1")
+    assert [r.split(",")[0] for r in rows[1:]] == ["150", "300"]
+    assert json.loads((out_dir / "config.json").read_text())["config"]["eval_every"] == 150
+
+    code, out, _ = run_main(capsys, "evaluate", str(out_dir), "--episodes", "5", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["steps"] == 300 and data["evaluations"][0]["optimum"] == pytest.approx(15.0)
+
+    code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "0", "--json")
+    data = json.loads(out)
+    assert code == 0 and len(data["actions"]) == 2 and len(data["probs"][0]) == 144
+    assert data["greedy_action"] in (0, 1) and data["accrued_source"] == "greedy path"
+
+    code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "2", "--accrued", "1,1", "--t", "1")
+    assert code == 0 and "ESR-greedy" in out and "accrued (1, 1) (given)" in out
+
+    code, _, err = run_main(capsys, "inspect", str(out_dir), "--state", "9")
+    assert code == 2 and "state" in err
+
+    png = tmp_path / "fig2.png"
+    code, _, _ = run_main(capsys, "figure2", str(out_dir), "--out", str(png))
+    assert code == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_ctrl_c_during_training_leaves_a_loadable_checkpoint(tmp_path):
+    out_dir = tmp_path / "ft"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([*MOCDQN, "train", "fruit-tree", "--utility", "product", "--steps", "200000",
+                             "--out", str(out_dir), "--no-progress", "--eval-every", "200", "--eval-episodes", "1",
+                             "--hidden", "16", "--learning-starts", "50"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline = time.time() + 120
+        while not (out_dir / "config.json").exists():
+            assert time.time() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else "timeout"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    agent = mocdqn.load(out_dir)
+    assert 0 < agent.steps < 200000
+    assert not list(Path(out_dir).glob("*.tmp"))
+
+
+def test_second_ctrl_c_quits_at_once_and_keeps_the_last_checkpoint(tmp_path):
+    out_dir = tmp_path / "ft2"
+    proc = subprocess.Popen([*MOCDQN, "train", "fruit-tree", "--utility", "product", "--steps", "200000",
+                             "--out", str(out_dir), "--no-progress", "--eval-every", "200", "--eval-episodes", "1",
+                             "--hidden", "16", "--learning-starts", "50"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out_dir / "config.json").exists():
+            assert time.time() < deadline and proc.poll() is None
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert mocdqn.load(out_dir).steps > 0
