@@ -18,8 +18,14 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
     config = mocdqn.default_config(task.name, **job.get("config", {}))
     t0 = time.perf_counter()
     curve: list[tuple[int, float]] = []
+    def on_eval(step, evs):
+        curve.append((step, evs[0].fraction_greedy))
+        if job.get("verbose"):
+            print(f"  seed {job['seed']} step {step}: greedy ESR {evs[0].greedy.esr:.4f} "
+                  f"(fraction {evs[0].fraction_greedy:.4f}), {time.perf_counter() - t0:.0f} s", flush=True)
+
     result = train_run(task, job["utilities"], steps=job["steps"], seed=job["seed"], config=config,
-                       out=job.get("out"), on_eval=lambda step, evs: curve.append((step, evs[0].fraction_greedy)))
+                       out=job.get("out"), on_eval=on_eval)
     wall = time.perf_counter() - t0
     evals = result.evaluations
     return {"seed": job["seed"], "wall_s": wall, "steps": job["steps"], "steps_per_s": job["steps"] / wall,
@@ -35,3 +41,20 @@ def run_seeds(jobs: list[dict[str, Any]], processes: int) -> list[dict[str, Any]
 
 def median(xs):
     return statistics.median(xs) if xs else float("nan")
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["tau=0.05", "hidden=64,64"]`` -> ``{"tau": 0.05, "hidden": (64, 64)}``."""
+    import ast
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        if key == "hidden":
+            out[key] = tuple(int(x) for x in value.split(","))
+            continue
+        try:
+            out[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[key] = value
+    return out

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _runs import median, run_seeds  # noqa: E402
+from _runs import median, parse_overrides, run_seeds  # noqa: E402
 
 
 def main() -> None:
@@ -22,11 +22,15 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--verbose", action="store_true", help="print every evaluation as it happens")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a hyper-parameter of mocdqn.Config, e.g. --set exploration_duration=2")
     p.add_argument("--utility", default="product")
     p.add_argument("--objectives", default="0,1,2")
     args = p.parse_args()
     jobs = [{"env": "fruit-tree", "task": {"objectives": args.objectives}, "utilities": [args.utility],
-             "steps": args.steps, "seed": s} for s in range(args.seeds)]
+             "steps": args.steps, "seed": s,
+             "verbose": args.verbose, "config": parse_overrides(args.set)} for s in range(args.seeds)]
     results = run_seeds(jobs, args.jobs)
     opt = results[0]["evaluations"][0]["optimum"]
     print(f"Fruit-Tree depth 7, objectives {args.objectives}, utility {args.utility}, {args.steps} steps, exact optimum {opt:.4f}")

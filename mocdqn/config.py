@@ -48,6 +48,8 @@ class Config:
     """Final weight of uniform exploration."""
     exploration_fraction: float = 0.5
     """Fraction of the training budget over which epsilon decays linearly."""
+    exploration_duration: float = 1.0
+    """Zeta exponent of how long an exploratory action is repeated (temporally-extended epsilon); 1 = one step, 2 = the usual choice."""
     max_grad_norm: float = 10.0
     """Gradient-norm clip, per learner."""
     eval_every: int = 5_000
@@ -89,6 +91,8 @@ class Config:
         in_range("epsilon_start", 0.0, 1.0)
         in_range("epsilon_end", 0.0, 1.0)
         in_range("exploration_fraction", 0.0, 1.0)
+        if self.exploration_duration != 1.0:
+            in_range("exploration_duration", 1.0, 100.0, lo_open=True)
         in_range("max_grad_norm", 0.0, 1e9, lo_open=True)
 
     def replace(self, **changes: Any) -> "Config":
@@ -134,10 +138,10 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
                 learning_starts=100, gradient_steps=2, tau=0.05, temperature=5.0, epsilon_start=1.0,
                 epsilon_end=0.1, exploration_fraction=0.5, eval_every=250, eval_episodes=50),
     "fruit-tree": dict(hidden=(128, 64), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
-                       learning_starts=1_000, train_frequency=2, tau=0.01, temperature=1.0, epsilon_start=1.0,
+                       learning_starts=1_000, train_frequency=4, tau=0.01, temperature=1.0, epsilon_start=1.0,
                        epsilon_end=0.05, exploration_fraction=0.3, eval_every=5_000, eval_episodes=10),
-    "deep-sea-treasure": dict(hidden=(256, 256), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
-                              learning_starts=1_000, train_frequency=2, tau=0.01, temperature=1.0,
+    "deep-sea-treasure": dict(hidden=(128, 64), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
+                              learning_starts=1_000, train_frequency=4, tau=0.01, temperature=1.0,
                               epsilon_start=1.0, epsilon_end=0.05, exploration_fraction=0.5,
                               eval_every=5_000, eval_episodes=5),
 }

@@ -87,7 +87,8 @@ def evaluate(agent: Agent, learner: int = 0, episodes: int = 10, seed: int = 10_
     """Greedy and softmax ESR of one learner, with the exact optimum of its utility."""
     opt = cached_optimum(agent.task, agent.utilities[learner])
     # a deterministic environment needs one greedy episode; the toy's stochastic branch needs many
-    greedy = score_returns(agent, learner, run_episodes(agent, learner, episodes, True, seed), "greedy")
+    n_greedy = 1 if agent.task.deterministic else episodes
+    greedy = score_returns(agent, learner, run_episodes(agent, learner, n_greedy, True, seed), "greedy")
     soft = score_returns(agent, learner, run_episodes(agent, learner, episodes, False, seed + 7919), "softmax")
     return Evaluation(learner, agent.utilities[learner].spec, float(opt.value), greedy, soft)
 

@@ -92,6 +92,7 @@ class Trainer:
         self._obs = obs
         self._accrued = np.zeros(agent.task.n_objectives)
         self._t = 0
+        self._repeat_action, self._repeat_left = 0, 0   # an ongoing temporally-extended exploration
         self.episodes = 0
         self.gradient_steps = 0
         self.total_steps = 1  # set by run(); used by the exploration schedule
@@ -107,14 +108,33 @@ class Trainer:
         return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
 
     def behaviour_action(self, step: int) -> tuple[int, np.ndarray]:
-        """Each learner proposes an action from its softmax policy; one proposal is picked at random."""
+        """Each learner proposes an action from its ESR softmax policy mixed with epsilon-uniform
+        exploration; one proposal is picked at random (Alg. 1, lines 10-15).
+
+        Picking a random learner's ``(1 - eps) softmax_m + eps uniform`` proposal is the same draw
+        as "with probability eps explore uniformly, else take a random learner's softmax
+        proposal", which is how it is computed. With ``exploration_duration > 1`` an exploratory
+        action is repeated for a zeta-distributed number of steps (temporally-extended epsilon,
+        Dabney et al. 2021), which reaches far corners of grid worlds that a random walk does not.
+        """
         agent = self.agent
-        q = agent.scores(np.asarray(self._obs)[None], self._accrued[None], np.array([self._t]))[:, 0]  # [M, A]
-        pi = softmax_policy(q.double(), self.config.temperature, self.epsilon(step)).numpy()            # [M, A]
+        obs = np.asarray(self._obs)[None]
+        q = agent.scores(obs, self._accrued[None], np.array([self._t]))[:, 0]                     # [M, A]
+        pi = softmax_policy(q.double(), self.config.temperature, 0.0).numpy()                      # [M, A]
         u = self.rng.random(agent.n_learners)
         proposals = np.minimum((pi.cumsum(-1) < u[:, None]).sum(-1), agent.task.n_actions - 1)
-        chosen = int(proposals[self.rng.integers(agent.n_learners)])
-        return chosen, proposals
+        legal = np.flatnonzero(agent.task.legal_actions(obs)[0])
+        if self._repeat_left > 0 and self._repeat_action in legal:
+            self._repeat_left -= 1
+            return self._repeat_action, proposals
+        self._repeat_left = 0
+        if self.rng.random() < self.epsilon(step):
+            a = int(self.rng.choice(legal))
+            if self.config.exploration_duration > 1.0:
+                n = int(min(self.rng.zipf(self.config.exploration_duration), agent.task.horizon))
+                self._repeat_action, self._repeat_left = a, n - 1
+            return a, proposals
+        return int(proposals[self.rng.integers(agent.n_learners)]), proposals
 
     def env_step(self, step: int) -> dict | None:
         """One environment step; returns episode info when an episode ends."""
@@ -132,6 +152,7 @@ class Trainer:
             self._obs, _ = self.env.reset()
             self._accrued = np.zeros_like(self._accrued)
             self._t = 0
+            self._repeat_left = 0
         else:
             self._obs = next_obs
         return info

@@ -294,6 +294,11 @@ class Task:
         return out
 
     @property
+    def deterministic(self) -> bool:
+        """Whether every transition has a single outcome (all but the toy's s2)."""
+        return self.name != "toy"
+
+    @property
     def has_action_mask(self) -> bool:
         """Whether some states forbid some actions (the toy's s1 and s2 have a single action)."""
         return self.name == "toy"
