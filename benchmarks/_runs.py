@@ -33,6 +33,21 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
             "first_step_at_099": next((s for s, f in curve if f >= 0.99), None)}
 
 
+def common_arguments(p) -> None:
+    """The arguments every learning benchmark takes."""
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--jobs", type=int, default=2, help="processes (one torch thread each)")
+    p.add_argument("--verbose", action="store_true", help="print every evaluation as it happens")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a hyper-parameter of mocdqn.Config, e.g. --set exploration_duration=2")
+
+
+def seed_jobs(args, env: str, task: dict, utilities: list) -> list[dict[str, Any]]:
+    return [{"env": env, "task": task, "utilities": utilities, "steps": args.steps, "seed": s,
+             "verbose": args.verbose, "config": parse_overrides(args.set)} for s in range(args.seeds)]
+
+
 def run_seeds(jobs: list[dict[str, Any]], processes: int) -> list[dict[str, Any]]:
     ctx = mp.get_context("spawn")
     with ctx.Pool(processes=processes) as pool:

@@ -15,23 +15,16 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _runs import median, parse_overrides, run_seeds  # noqa: E402
+from _runs import common_arguments, median, run_seeds, seed_jobs  # noqa: E402
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--steps", type=int, default=100_000)
-    p.add_argument("--jobs", type=int, default=2)
-    p.add_argument("--verbose", action="store_true", help="print every evaluation as it happens")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a hyper-parameter of mocdqn.Config, e.g. --set exploration_duration=2")
+    common_arguments(p)
     p.add_argument("--utility", default="dst-debt:debt=20,deadline=19,fee=1,penalty=-100")
     p.add_argument("--map", default="default")
     args = p.parse_args()
-    jobs = [{"env": "deep-sea-treasure", "task": {"map": args.map}, "utilities": [args.utility],
-             "steps": args.steps, "seed": s,
-             "verbose": args.verbose, "config": parse_overrides(args.set)} for s in range(args.seeds)]
+    jobs = seed_jobs(args, "deep-sea-treasure", {"map": args.map}, [args.utility])
     results = run_seeds(jobs, args.jobs)
     opt = results[0]["evaluations"][0]["optimum"]
     print(f"Deep-Sea-Treasure ({args.map} map), utility {args.utility}, {args.steps} steps, exact optimum {opt:.4f}")

@@ -21,7 +21,7 @@ import torch
 from .config import Config
 from .network import DistributionNetwork
 from .support import Support
-from .utilities import Utility, UtilityError, utility as make_utility
+from .utilities import Utility, evaluate_many, utility as make_utility
 
 
 def translated_atoms(atoms: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor, gamma: torch.Tensor) -> torch.Tensor:
@@ -45,7 +45,7 @@ def expected_utilities(probs: torch.Tensor, returns: torch.Tensor, utilities: Se
     Returns:
         ``[M, B, A]``: ``sum_k p_k u_m(returns_k)``.
     """
-    u = torch.stack([fn(returns) for fn in utilities])              # [M, B, K]
+    u = evaluate_many(utilities, returns)                            # [M, B, K], one call per utility family
     return torch.einsum("mbak,mbk->mba", probs, u.to(probs.dtype))
 
 
@@ -147,7 +147,8 @@ class Agent:
         self.steps = steps
         self.algorithm = algorithm or ("mo-cdqn" if len(self.utilities) == 1 else "distributed-mo-cdqn")
         self.metadata = dict(metadata or {})
-        self.n_inputs = task.n_features + task.n_objectives + 1
+        self.n_time_features = task.horizon + 1 if config.time_features == "onehot" else 1
+        self.n_inputs = task.n_features + task.n_objectives + self.n_time_features
         if network is None:
             gen = torch.Generator().manual_seed(seed)
             network = DistributionNetwork(len(self.utilities), self.n_inputs, task.n_actions, support.n_total,
@@ -201,10 +202,20 @@ class Agent:
 
     # ---------------------------------------------------------------- inference
     def features(self, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray) -> torch.Tensor:
-        """Network input ``[B, n_features + d + 1]``: observation encoding, accrued return, time."""
+        """Network input ``[B, n_features + d + n_time]``: observation encoding, accrued return, time.
+
+        Time enters as ``t / horizon`` or, with ``time_features="onehot"``, one-hot over
+        ``0..horizon``: ESR-optimal actions can switch sharply with t (a deadline), which a
+        single scalar input learns slowly from the few early visits of a state.
+        """
         enc = torch.as_tensor(self.task.encode_batch(np.asarray(obs)), dtype=torch.float32)
         acc = torch.as_tensor(np.asarray(accrued, dtype=np.float32)) / self.return_scale
-        tt = torch.as_tensor(np.asarray(t, dtype=np.float32))[:, None] / float(self.task.horizon)
+        t_np = np.asarray(t)
+        if self.n_time_features == 1:
+            tt = torch.as_tensor(t_np.astype(np.float32))[:, None] / float(self.task.horizon)
+        else:
+            tt = torch.zeros(len(t_np), self.n_time_features)
+            tt[torch.arange(len(t_np)), torch.as_tensor(np.minimum(t_np, self.task.horizon), dtype=torch.long)] = 1.0
         return torch.cat([enc, acc, tt], dim=1)
 
     def probs(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:

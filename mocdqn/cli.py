@@ -85,6 +85,8 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
             g.add_argument(flag, dest=f"hp_{f.name}", action=argparse.BooleanOptionalAction, default=None, help=help_text)
         elif f.name == "hidden":
             g.add_argument(flag, dest=f"hp_{f.name}", default=None, help=help_text + " Comma-separated, e.g. 256,256.")
+        elif f.type in ("str", str):
+            g.add_argument(flag, dest=f"hp_{f.name}", default=None, metavar="STR", help=help_text)
         else:
             typ = int if f.type in ("int", int) else float
             g.add_argument(flag, dest=f"hp_{f.name}", type=typ, default=None, metavar=typ.__name__.upper(), help=help_text)
@@ -126,8 +128,11 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=argparse.RawDescriptionHelpFormatter,
                         epilog="utilities:\n" + describe_utilities())
     _add_task_args(tr)
-    tr.add_argument("--utility", action="append", required=True,
+    tr.add_argument("--utility", action="append", default=[],
                     help="utility spec or JSON, e.g. product, 'dst-debt:debt=20,deadline=19'; repeat for several learners")
+    tr.add_argument("--family", action="append", default=[],
+                    help="a family of utilities, one learner each: ranges lo..hi[/step] or alternatives a|b, "
+                         "e.g. 'dst-debt:debt=20,deadline=15..19' (five learners)")
     tr.add_argument("--steps", type=int, required=True, help="environment steps (> 0)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", required=True, help="checkpoint directory (created; config.json + safetensors + logs)")
@@ -189,12 +194,18 @@ def _json_default(o):
 # ----------------------------------------------------------------- commands
 def cmd_train(args) -> int:
     from .training import train_run
-    from .utilities import utility
+    from .utilities import expand_family, utility
 
     if args.steps is None or args.steps <= 0:
         raise CLIError(f"steps: must be a whole number > 0, got {args.steps}")
     task = _task_from_args(args)
     utilities = [utility(u, n_objectives=task.n_objectives) for u in args.utility]
+    for fam in args.family:
+        utilities.extend(expand_family(fam, n_objectives=task.n_objectives))
+    if not utilities:
+        raise CLIError("utility: give at least one --utility SPEC or --family SPEC")
+    if len(set(utilities)) != len(utilities):
+        raise CLIError("utility: the same utility is given twice; every learner needs its own")
     algo = args.algo or ("distributed" if len(utilities) > 1 else "mo-cdqn")
     if algo == "mo-cdqn" and len(utilities) != 1:
         raise CLIError(f"utility: --algo mo-cdqn trains one utility, got {len(utilities)}; use --algo distributed")

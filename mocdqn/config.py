@@ -22,6 +22,8 @@ class Config:
 
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the return-distribution network (ReLU MLP)."""
+    time_features: str = "linear"
+    """How the time step enters the network: "linear" (t / horizon) or "onehot" (one input per step 0..horizon)."""
     learning_rate: float = 5e-4
     """Adam step size (at the start of training)."""
     learning_rate_end: float | None = None
@@ -36,6 +38,8 @@ class Config:
     """Environment steps between gradient steps."""
     gradient_steps: int = 1
     """Gradient steps each time training happens."""
+    relabel_fraction: float = 0.0
+    """Fraction of each batch whose accumulated return and time are taken from another random transition (valid: the dynamics ignore them; see mocdqn.replay)."""
     tau: float = 0.01
     """Soft target update rate: theta' <- tau * theta + (1 - tau) * theta'."""
     double_dqn: bool = False
@@ -70,6 +74,8 @@ class Config:
             positive_int(name)
         for name in ("learning_starts", "snapshot_every"):
             positive_int(name, allow_zero=True)
+        if self.time_features not in ("linear", "onehot"):
+            raise ConfigError(f"time_features: must be 'linear' or 'onehot', got {self.time_features!r}")
         if not self.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):
             raise ConfigError(f"hidden: must be one or more layer widths >= 1, got {self.hidden!r}")
         if any(h > 4096 for h in self.hidden):
@@ -87,6 +93,7 @@ class Config:
         if self.learning_rate_end is not None:
             in_range("learning_rate_end", 0.0, 1.0)
         in_range("tau", 0.0, 1.0, lo_open=True)
+        in_range("relabel_fraction", 0.0, 1.0)
         in_range("temperature", 0.0, 1e6, lo_open=True)
         in_range("epsilon_start", 0.0, 1.0)
         in_range("epsilon_end", 0.0, 1.0)
@@ -140,10 +147,14 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     "fruit-tree": dict(hidden=(128, 64), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
                        learning_starts=1_000, train_frequency=4, tau=0.01, temperature=1.0, epsilon_start=1.0,
                        epsilon_end=0.05, exploration_fraction=0.3, eval_every=5_000, eval_episodes=10),
-    "deep-sea-treasure": dict(hidden=(128, 64), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
-                              learning_starts=1_000, train_frequency=4, tau=0.01, temperature=1.0,
-                              epsilon_start=1.0, epsilon_end=0.05, exploration_fraction=0.5,
-                              eval_every=5_000, eval_episodes=5),
+    # Sparse: every treasure under the debt scores the penalty, and the optimum needs the one
+    # 19-step path to 23.7. Temporally-extended exploration reaches the deep treasures, and
+    # conditioning relabelling teaches every cell what it is worth at the early times the
+    # deadline rewards, which exploration alone rarely visits (see mocdqn.replay).
+    "deep-sea-treasure": dict(hidden=(128, 64), learning_rate=1e-3, batch_size=64, buffer_size=100_000,
+                              learning_starts=1_000, train_frequency=2, tau=0.05, temperature=1.0,
+                              epsilon_start=1.0, epsilon_end=0.1, exploration_fraction=0.8,
+                              exploration_duration=2.0, relabel_fraction=0.5, eval_every=5_000, eval_episodes=5),
 }
 
 

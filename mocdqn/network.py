@@ -58,3 +58,12 @@ class DistributionNetwork(nn.Module):
             if i < len(self.layers) - 1:
                 h = torch.relu(h)
         return h.reshape(*h.shape[:-1], self.n_actions, self.n_atoms)
+
+    def select(self, learners: list[int]) -> "DistributionNetwork":
+        """A new network holding copies of some learners' parameters (e.g. to export one learner)."""
+        out = DistributionNetwork(len(learners), self.n_in, self.n_actions, self.n_atoms, self.hidden)
+        with torch.no_grad():
+            for mine, theirs in zip(out.layers, self.layers):
+                mine.weight.copy_(theirs.weight[learners])
+                mine.bias.copy_(theirs.bias[learners])
+        return out

@@ -22,13 +22,25 @@ class Batch:
     rewards: np.ndarray      # [B, d]
     next_obs: np.ndarray     # [B, *obs_shape]
     dones: np.ndarray        # [B] 1.0 where the episode ended (terminated or reached the horizon)
+    relabelled: np.ndarray   # [B] bool: accrued return and time taken from another transition
 
 
 class ReplayBuffer:
-    """Ring buffer; ``sample`` draws uniformly with the given generator."""
+    """Ring buffer; ``sample`` draws uniformly with the given generator.
 
-    def __init__(self, capacity: int, obs_shape: tuple[int, ...], n_objectives: int):
+    Conditioning relabelling (``relabel_fraction > 0``): the environments' dynamics and
+    rewards do not depend on the accumulated return or the time step, so a transition
+    ``(s, a, r, s')`` observed with one ``(G_acc, t)`` is equally a transition of the
+    time-augmented MDP from ``(s, G_acc', t')``. A fraction of each batch takes
+    ``(G_acc', t')`` from another random row; the episode then ends at ``s'`` if the
+    environment terminated there or ``t' + 1`` reaches the horizon. Every transition thus
+    also teaches what to do at ``s`` earlier or later, or richer or poorer, than when it was
+    seen: the early, on-time visits that a deadline utility rewards are the rarest ones.
+    """
+
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], n_objectives: int, horizon: int | None = None):
         self.capacity = capacity
+        self.horizon = horizon
         self.obs = np.zeros((capacity, *obs_shape), dtype=np.float32)
         self.next_obs = np.zeros((capacity, *obs_shape), dtype=np.float32)
         self.accrued = np.zeros((capacity, n_objectives), dtype=np.float32)
@@ -36,13 +48,14 @@ class ReplayBuffer:
         self.actions = np.zeros(capacity, dtype=np.int64)
         self.rewards = np.zeros((capacity, n_objectives), dtype=np.float32)
         self.dones = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=bool)
         self.size = 0
         self.position = 0
 
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs, accrued, t: int, action: int, reward, next_obs, done: bool) -> None:
+    def add(self, obs, accrued, t: int, action: int, reward, next_obs, done: bool, terminated: bool | None = None) -> None:
         i = self.position
         self.obs[i] = obs
         self.accrued[i] = accrued
@@ -51,10 +64,22 @@ class ReplayBuffer:
         self.rewards[i] = reward
         self.next_obs[i] = next_obs
         self.dones[i] = float(done)
+        self.terminated[i] = bool(done if terminated is None else terminated)
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, relabel_fraction: float = 0.0) -> Batch:
         idx = rng.integers(0, self.size, size=batch_size)
-        return Batch(idx, self.obs[idx], self.accrued[idx], self.t[idx], self.actions[idx], self.rewards[idx],
-                     self.next_obs[idx], self.dones[idx])
+        accrued, t, dones = self.accrued[idx], self.t[idx], self.dones[idx]
+        relabelled = np.zeros(batch_size, dtype=bool)
+        if relabel_fraction > 0.0:
+            if self.horizon is None:
+                raise ValueError("relabel_fraction: needs the buffer's horizon to end relabelled episodes")
+            relabelled = rng.random(batch_size) < relabel_fraction
+            other = rng.integers(0, self.size, size=batch_size)
+            accrued = np.where(relabelled[:, None], self.accrued[other], accrued)
+            t = np.where(relabelled, self.t[other], t)
+            ended = self.terminated[idx] | (t + 1 >= self.horizon)
+            dones = np.where(relabelled, ended.astype(np.float32), dones)
+        return Batch(idx, self.obs[idx], accrued, t, self.actions[idx], self.rewards[idx],
+                     self.next_obs[idx], dones, relabelled)

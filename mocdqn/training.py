@@ -87,7 +87,7 @@ class Trainer:
         self.env = agent.task.make_env()
         obs, _ = self.env.reset(seed=seed)
         self.obs_shape = np.asarray(obs).shape
-        self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives)
+        self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives, agent.task.horizon)
         self.gamma_np = np.asarray(agent.task.gamma, dtype=np.float64)
         self._obs = obs
         self._accrued = np.zeros(agent.task.n_objectives)
@@ -142,7 +142,7 @@ class Trainer:
         next_obs, r, terminated, truncated, _ = self.env.step(a)
         r = np.asarray(r, dtype=np.float64)
         done = bool(terminated or truncated)
-        self.replay.add(self._obs, self._accrued, self._t, a, r, next_obs, done)
+        self.replay.add(self._obs, self._accrued, self._t, a, r, next_obs, done, terminated=bool(terminated))
         self._accrued = self._accrued + self.gamma_np ** self._t * r
         self._t += 1
         info = None
@@ -229,7 +229,7 @@ class Trainer:
             if step > cfg.learning_starts and step % cfg.train_frequency == 0:
                 self._set_learning_rate(step)
                 for _ in range(cfg.gradient_steps):
-                    self.last_stats = self.update(self.replay.sample(cfg.batch_size, self.rng))
+                    self.last_stats = self.update(self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction))
             self.agent.steps = step
             if on_step is not None:
                 on_step(step, self)

@@ -47,6 +47,7 @@ Until resolved, such a default is ``None`` in :attr:`Utility.params`.
 
 from __future__ import annotations
 
+import itertools
 import json
 import keyword
 import math
@@ -118,7 +119,7 @@ def _ideal_distance(returns: torch.Tensor, w: torch.Tensor, ideal: torch.Tensor)
 
 def _nash(returns: torch.Tensor, floor: float) -> torch.Tensor:
     """[..., d] -> [...]: sum_j log(max(r_j, floor)); the floor keeps log finite at r_j <= 0."""
-    return returns.clamp_min(floor).log().sum(dim=-1)
+    return torch.maximum(returns, torch.as_tensor(floor, dtype=returns.dtype)).log().sum(dim=-1)
 
 
 # Discounted or float32 accumulations land a hair off integers (in float32 the
@@ -144,7 +145,8 @@ def _dst_debt(returns: torch.Tensor, debt: float, deadline: float, fee: float, p
     on_time = time <= deadline + _DST_TOL * (1.0 + abs(deadline))
     kept = treasure - debt
     late = kept - ((time - deadline) ** 2 + fee)
-    return torch.where(paid, torch.where(on_time, kept, late), torch.full_like(kept, penalty))
+    # zeros + penalty (not full_like) so that stacked per-learner penalties broadcast too
+    return torch.where(paid, torch.where(on_time, kept, late), torch.zeros_like(kept) + penalty)
 
 
 # --- parameter schema ------------------------------------------------------------------
@@ -450,6 +452,14 @@ class Utility:
             kernel = self._kernels_by_d[d] = self._definition.make_kernel(resolved, d)
         return kernel
 
+    def _kernel_params(self, d: int) -> dict[str, ParamValue]:
+        """Parameters with every d-dependent default resolved for ``d`` objectives."""
+        resolved = dict(self._params)
+        for spec in self._definition.params:
+            if resolved.get(spec.name) is None and spec.kind == "vector":
+                resolved[spec.name] = spec.default_for(d)
+        return resolved
+
     def to_json(self) -> dict[str, Any]:
         """``{"name": ..., "params": {...}}``, JSON-serialisable; unresolved defaults are left out."""
         return {"name": self.name, "params": {k: v for k, v in self.params.items() if v is not None}}
@@ -726,3 +736,142 @@ def describe_utilities() -> str:
             params += ", plus any named numbers"
         lines.append(f"{definition.name}: {definition.summary}" + (f" [{params}]" if params else ""))
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------
+# Families: one spec that expands into several utilities (one learner each)
+# --------------------------------------------------------------------------------------------------
+
+#: More learners than this in one family is almost certainly a typo in a range.
+MAX_FAMILY = 64
+
+
+def _expand_values(where: str, key: str, text: str) -> list[str]:
+    """``"15..19"`` -> 15, 16, ..., 19; ``"10..30/5"`` -> 10, 15, ..., 30; ``"1|2|5"`` -> 1, 2, 5."""
+    out: list[str] = []
+    for alt in text.split("|"):
+        alt = alt.strip()
+        if ".." not in alt:
+            out.append(alt)
+            continue
+        lo_text, _, rest = alt.partition("..")
+        hi_text, _, step_text = rest.partition("/")
+        lo = _to_number(where, key, lo_text)
+        hi = _to_number(where, key, hi_text)
+        step = _to_number(where, key, step_text) if step_text.strip() else 1.0
+        if step <= 0 or hi < lo:
+            raise UtilityError(f"{where}: parameter {key!r}: range {alt!r} must be lo..hi[/step] with lo <= hi, step > 0")
+        count = int(math.floor((hi - lo) / step + 1e-9)) + 1
+        if count > MAX_FAMILY:
+            raise UtilityError(f"{where}: parameter {key!r}: range {alt!r} has {count} values; allowed at most {MAX_FAMILY}")
+        out.extend(_format_number(lo + i * step) for i in range(count))
+    return out
+
+
+def expand_family(spec: str, n_objectives: int | None = None) -> list[Utility]:
+    """Expand a family spec into utilities, the Cartesian product of its swept parameters.
+
+    A family spec is a compact spec in which a scalar value may be a range ``lo..hi``
+    (step 1), ``lo..hi/step``, or alternatives ``a|b|c``, and a vector value may be
+    alternatives ``0.7,0.3|0.5,0.5``::
+
+        dst-debt:debt=20,deadline=15..19     -> five utilities, deadlines 15, 16, 17, 18, 19
+        ggi:w=0.7,0.3|0.5,0.5                -> two utilities
+        dst-debt:debt=10..30/10,deadline=17|19 -> six utilities
+
+    A spec without sweeps gives one utility. ``expr`` families sweep their named
+    parameters after the ``;``: ``expr:r0 - c * r1; c=0..2/0.5``.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise UtilityError("family: expected a compact spec such as 'dst-debt:debt=20,deadline=15..19'")
+    text = spec.strip()
+    name_part, _, rest = text.partition(":")
+    definition = _DEFINITIONS[_normalise_name(name_part)]
+    where = f"family {definition.name!r}"
+    if definition.name == "expr":
+        source, _, named = rest.partition(";")
+        head = f"expr:{source.strip()}"
+        groups = [(key.strip(), value) for key, _, value in (tok.partition("=") for tok in named.split(",")) if key.strip()]
+        joiner = "; "
+    else:
+        head = definition.name
+        groups = []
+        for token in rest.split(","):
+            key, eq, value = token.partition("=")
+            if eq:
+                groups.append((key.strip(), value.strip()))
+            elif groups:
+                groups[-1] = (groups[-1][0], groups[-1][1] + "," + token.strip())
+            elif token.strip():
+                raise UtilityError(f"{where}: value {token.strip()!r} has no parameter name; write name=value")
+        joiner = ":"
+    choices: list[list[str]] = []
+    for key, value in groups:
+        spec_of = definition.spec_of(key)
+        if spec_of is not None and spec_of.kind == "vector":
+            choices.append([alt.strip() for alt in value.split("|")])
+        else:
+            choices.append(_expand_values(where, key, value))
+    combos = list(itertools.product(*choices)) if choices else [()]
+    if len(combos) > MAX_FAMILY:
+        raise UtilityError(f"{where}: expands to {len(combos)} utilities; allowed at most {MAX_FAMILY}")
+    out = []
+    for combo in combos:
+        params = ",".join(f"{key}={value}" for (key, _), value in zip(groups, combo))
+        out.append(utility(head + (joiner + params if params else ""), n_objectives=n_objectives))
+    if len(set(out)) != len(out):
+        raise UtilityError(f"{where}: the sweep repeats a utility; every learner needs its own")
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Many utilities on the same returns (Distributed MO-CDQN): one broadcast call per family
+# --------------------------------------------------------------------------------------------------
+
+# name -> (raw batched kernel, its parameters in call order); every kernel broadcasts its parameters
+_RAW_KERNELS: dict[str, tuple[Callable[..., torch.Tensor], tuple[str, ...]]] = {
+    "product": (_product, ()),
+    "min": (_minimum, ()),
+    "max": (_maximum, ()),
+    "weighted": (_weighted, ("w",)),
+    "ggi": (_ggi, ("w",)),
+    "ideal-distance": (_ideal_distance, ("w", "ideal")),
+    "nash": (_nash, ("floor",)),
+    "dst-debt": (_dst_debt, ("debt", "deadline", "fee", "penalty")),
+}
+
+
+def evaluate_many(utilities: Sequence[Utility], returns: torch.Tensor) -> torch.Tensor:
+    """``[u_m(returns) for m]`` stacked: ``returns [..., d] -> [M, ...]``.
+
+    Utilities of one built-in family are evaluated in a single broadcast call with their
+    parameters stacked along a leading learner axis (a family sweep of M deadlines costs
+    one kernel call, not M); only ``expr`` utilities are evaluated one by one.
+    """
+    M = len(utilities)
+    lead = returns.ndim - 1
+    d = returns.shape[-1]
+    out: list[torch.Tensor | None] = [None] * M
+    groups: dict[str, list[int]] = {}
+    for m, u in enumerate(utilities):
+        groups.setdefault(u.name if u.name in _RAW_KERNELS else f"#{m}", []).append(m)
+    for key, members in groups.items():
+        if key.startswith("#"):
+            out[members[0]] = utilities[members[0]](returns)
+            continue
+        kernel, names = _RAW_KERNELS[key]
+        if not names:
+            value = utilities[members[0]](returns)
+            for m in members:
+                out[m] = value
+            continue
+        args = []
+        for name in names:
+            values = [utilities[m]._kernel_params(d)[name] for m in members]
+            t = returns.new_tensor(values)                      # [G] or [G, d]
+            shape = (len(members),) + (1,) * lead + ((d,) if t.ndim == 2 else ())
+            args.append(t.reshape(shape))
+        stacked = kernel(returns.unsqueeze(0), *args)            # [G, ...]
+        for i, m in enumerate(members):
+            out[m] = stacked[i]
+    return torch.stack(out)  # type: ignore[arg-type]

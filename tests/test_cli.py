@@ -41,6 +41,9 @@ def run_main(capsys, *argv):
         (["train", "toy", "--utility", "product", "--steps", "-5", "--out", "X"], "steps"),
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--tau", "2"], "tau"),
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--utility", "max", "--algo", "mo-cdqn"], "utility"),
+        (["train", "dst", "--family", "dst-debt:deadline=19..15", "--steps", "10", "--out", "X"], "deadline"),
+        (["train", "dst", "--steps", "10", "--out", "X"], "utility"),
+        (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--time-features", "cubic"], "time_features"),
     ],
 )
 def test_bad_input_is_one_line_naming_the_parameter(capsys, tmp_path, monkeypatch, argv, needle):
@@ -147,3 +150,17 @@ def test_second_ctrl_c_quits_at_once_and_keeps_the_last_checkpoint(tmp_path):
             proc.kill()
     assert proc.returncode == 130
     assert mocdqn.load(out_dir).steps > 0
+
+
+def test_train_a_family_as_distributed(capsys, tmp_path):
+    out_dir = tmp_path / "fam"
+    code, out, _ = run_main(capsys, "train", "dst", "--family", "dst-debt:debt=20,deadline=15..19", "--steps", "120",
+                            "--out", str(out_dir), "--no-progress", "--hidden", "8", "--learning-starts", "50",
+                            "--eval-episodes", "1")
+    assert code == 0, out
+    assert out.count("learner ") == 5
+    agent = mocdqn.load(out_dir)
+    assert agent.algorithm == "distributed-mo-cdqn"
+    assert [u.params["deadline"] for u in agent.utilities] == [15, 16, 17, 18, 19]
+    rows = (out_dir / "eval.csv").read_text().splitlines()[1:]
+    assert [r.split(",")[1] for r in rows] == ["0", "1", "2", "3", "4"]

@@ -353,3 +353,49 @@ def test_call_time_errors():
     with pytest.raises(UtilityError, match="variable 'r2' is out of range"):
         utility("expr:r2")(torch.ones(2))
     assert isinstance(utility("min"), Utility)
+
+
+# ---- families ------------------------------------------------------------------------------------
+
+from mocdqn.utilities import expand_family  # noqa: E402
+
+
+def test_family_range_expands_into_one_utility_per_value():
+    us = expand_family("dst-debt:debt=20,deadline=15..19")
+    assert [u.params["deadline"] for u in us] == [15, 16, 17, 18, 19]
+    assert all(u.params["debt"] == 20 for u in us)
+
+
+def test_family_steps_alternatives_and_products():
+    us = expand_family("dst-debt:debt=10..30/10,deadline=17|19")
+    assert [(u.params["debt"], u.params["deadline"]) for u in us] == [
+        (10, 17), (10, 19), (20, 17), (20, 19), (30, 17), (30, 19)]
+    assert [u.params["w"] for u in expand_family("ggi:w=0.7,0.3|0.5,0.5")] == [[0.7, 0.3], [0.5, 0.5]]
+    assert [u.params["c"] for u in expand_family("expr:r0 - c * r1; c=0..1/0.5")] == [0, 0.5, 1]
+    assert expand_family("product") == [utility("product")]
+
+
+@pytest.mark.parametrize("spec, needle", [
+    ("dst-debt:deadline=19..15", "deadline"),
+    ("dst-debt:deadline=0..1000", "at most"),
+    ("dst-debt:deadline=15|15", "repeats"),
+    ("nope:x=1", "unknown name"),
+])
+def test_family_errors_name_the_parameter(spec, needle):
+    with pytest.raises(UtilityError, match=needle):
+        expand_family(spec)
+
+
+from mocdqn.utilities import evaluate_many  # noqa: E402
+
+
+def test_evaluate_many_equals_one_by_one_for_every_family():
+    torch.manual_seed(0)
+    returns = torch.rand(3, 7, 2, dtype=torch.float64) * 30 - torch.tensor([0.0, 25.0], dtype=torch.float64)
+    us = (expand_family("dst-debt:debt=20,deadline=15..19") + expand_family("ggi:w=0.7,0.3|0.5,0.5")
+          + [utility("product"), utility("max"), utility("nash:floor=0.5"), utility("weighted"),
+             utility("ideal-distance:ideal=5,5"), utility("expr:r0 - c * r1; c=2"), utility("min")])
+    stacked = evaluate_many(us, returns)
+    assert stacked.shape == (len(us), 3, 7)
+    for m, u in enumerate(us):
+        torch.testing.assert_close(stacked[m], u(returns))
