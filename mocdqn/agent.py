@@ -12,7 +12,7 @@ M = 1 is single-policy MO-CDQN, M > 1 Distributed MO-CDQN (paper Sec. 4.2).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np

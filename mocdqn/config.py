@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 
@@ -142,8 +142,8 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     # samples: a warm softmax keeps visiting it, and an annealed step size lets the network settle on
     # the empirical branch frequencies instead of chasing the last few batches.
     "toy": dict(hidden=(64, 64), learning_rate=1e-3, learning_rate_end=1e-5, batch_size=64, buffer_size=10_000,
-                learning_starts=100, gradient_steps=2, tau=0.05, temperature=5.0, epsilon_start=1.0,
-                epsilon_end=0.1, exploration_fraction=0.5, eval_every=250, eval_episodes=50),
+                learning_starts=100, gradient_steps=2, tau=0.05, temperature=10.0, epsilon_start=1.0,
+                epsilon_end=0.2, exploration_fraction=0.5, eval_every=250, eval_episodes=50),
     "fruit-tree": dict(hidden=(128, 64), learning_rate=5e-4, batch_size=64, buffer_size=100_000,
                        learning_starts=1_000, train_frequency=4, tau=0.01, temperature=1.0, epsilon_start=1.0,
                        epsilon_end=0.05, exploration_fraction=0.3, eval_every=5_000, eval_episodes=10),

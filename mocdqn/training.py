@@ -16,7 +16,6 @@ last transition is terminal.
 from __future__ import annotations
 
 import copy
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path

@@ -8,7 +8,6 @@ import torch
 import mocdqn
 from mocdqn.agent import Agent, expected_utilities, softmax_policy, translated_atoms
 from mocdqn.config import default_config
-from mocdqn.support import Support
 from mocdqn.training import Trainer, categorical_targets, new_agent
 
 
