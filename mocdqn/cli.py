@@ -211,6 +211,11 @@ def cmd_train(args) -> int:
         raise CLIError(f"utility: --algo mo-cdqn trains one utility, got {len(utilities)}; use --algo distributed")
     config = _config_from_args(args, task)
     support = _support_from_args(args, task)
+    if args.tensorboard:
+        try:
+            import torch.utils.tensorboard  # noqa: F401
+        except ImportError:
+            raise CLIError("tensorboard: not installed; install the extra: pip install 'mocdqn[tensorboard]'") from None
 
     stop = {"requested": False}
 
