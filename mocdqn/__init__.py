@@ -16,7 +16,7 @@ Public API (stable)::
 __version__ = "0.1.0"
 
 from .agent import Agent, ReturnDistribution  # noqa: E402
-from .checkpoint import CheckpointError, load, save  # noqa: E402
+from .checkpoint import CheckpointError, Timeline, load, load_timeline, save  # noqa: E402
 from .config import Config, ConfigError, default_config  # noqa: E402
 from .envs import Task, TaskError, make_task  # noqa: E402
 from .evaluation import evaluate, greedy_path  # noqa: E402
@@ -44,6 +44,6 @@ def train(task, utility=None, *, utilities=None, steps: int, seed: int = 0, conf
                      progress=progress).agent
 
 
-__all__ = ["Agent", "CheckpointError", "Config", "ConfigError", "ReturnDistribution", "Support", "SupportError",
+__all__ = ["Agent", "CheckpointError", "Timeline", "load_timeline", "Config", "ConfigError", "ReturnDistribution", "Support", "SupportError",
            "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate", "exact_optimum",
            "fraction_of_optimum", "greedy_path", "load", "make_task", "project", "save", "train", "utility"]

@@ -5,6 +5,8 @@ Layout::
     DIR/config.json                      what the agent is (format, version, task, utilities, support, hyper-parameters, steps)
     DIR/weights-<steps>.safetensors      online network (and target network, for resuming)
     DIR/metrics.jsonl, DIR/eval.csv      training logs (see mocdqn.metrics)
+    DIR/timeline.safetensors             snapshots of the learned distributions at the start state
+                                         during training (see :class:`Timeline`)
 
 Writes are atomic and ordered so that a crash at any instant leaves a loadable
 checkpoint: the new weights file is written under a temporary name, flushed and
@@ -18,8 +20,11 @@ import hashlib
 import json
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 import torch
 from safetensors import SafetensorError
@@ -35,6 +40,8 @@ from .utilities import UtilityError, utility as make_utility
 FORMAT = "mocdqn-checkpoint"
 FORMAT_VERSION = 1
 CONFIG_NAME = "config.json"
+TIMELINE_NAME = "timeline.safetensors"
+TIMELINE_MAX_BYTES = 64 * 2**20
 
 
 class CheckpointError(ValueError):
@@ -212,3 +219,72 @@ def _load_state(net: torch.nn.Module, state: dict[str, torch.Tensor], wpath: Pat
         if not torch.isfinite(v).all():
             raise CheckpointError(f"{wpath}: tensor {k} holds non-finite values")
     net.load_state_dict(state)
+
+
+# --------------------------------------------------------------------------- timeline
+@dataclass(frozen=True)
+class Timeline:
+    """Snapshots of every learner's learned distributions at one decision point during training.
+
+    ``probs[s, m, a]`` is learner ``m``'s distribution of action ``a`` at ``(state, accrued, t)``
+    after ``steps[s]`` environment steps (stored as float16: a snapshot is for looking at, not
+    for resuming).
+    """
+
+    steps: np.ndarray        # [S] int64
+    probs: np.ndarray        # [S, M, A, K] float32
+    state: tuple
+    accrued: list
+    t: int
+
+
+def timeline_snapshot(agent: Agent, state: Any = None, accrued=None, t: int = 0) -> np.ndarray:
+    """``[M, A, K]`` float32: every learner's distributions at ``state`` (default: the start state)."""
+    task = agent.task
+    state = task.initial_state() if state is None else state
+    obs = np.asarray(task.observation(state))[None]
+    acc = np.zeros((1, task.n_objectives), dtype=np.float32) if accrued is None else np.asarray(accrued, np.float32)[None]
+    with torch.no_grad():
+        p = agent.probs(agent.features(obs, acc, np.array([t])))  # [M, 1, A, K]
+    return p[:, 0].numpy().astype(np.float32)
+
+
+def save_timeline(directory: str | Path, steps: list[int], snapshots: list[np.ndarray], state: Any,
+                  accrued=None, t: int = 0) -> Path:
+    """Write (atomically, replacing) the timeline of ``snapshots`` (each ``[M, A, K]``) taken at ``steps``."""
+    directory = Path(directory)
+    tensors = {"steps": torch.as_tensor(np.asarray(steps, dtype=np.int64)),
+               "probs": torch.as_tensor(np.stack(snapshots).astype(np.float16))}
+    meta = {"format": FORMAT + "-timeline", "version": str(FORMAT_VERSION),
+            "state": json.dumps(list(state) if isinstance(state, (tuple, list)) else state),
+            "accrued": json.dumps(None if accrued is None else [float(x) for x in accrued]), "t": str(int(t))}
+    path = directory / TIMELINE_NAME
+    atomic_write_bytes(path, st_save(tensors, metadata=meta))
+    return path
+
+
+def load_timeline(directory: str | Path) -> Timeline | None:
+    """The checkpoint's training timeline, or None when it has none. Raises CheckpointError when
+    the file exists but is unreadable."""
+    path = Path(directory) / TIMELINE_NAME
+    if not path.is_file():
+        return None
+    if path.stat().st_size > TIMELINE_MAX_BYTES:
+        raise CheckpointError(f"{path}: larger than {TIMELINE_MAX_BYTES} bytes; not a mocdqn timeline")
+    blob = path.read_bytes()
+    try:
+        tensors = st_load(blob)
+        header_len = int.from_bytes(blob[:8], "little")
+        meta = json.loads(blob[8:8 + header_len]).get("__metadata__", {}) or {}
+        if meta.get("format") != FORMAT + "-timeline":
+            raise ValueError("metadata.format is not a mocdqn timeline")
+        steps = tensors["steps"].numpy().astype(np.int64)
+        probs = tensors["probs"].float().numpy()
+        state = json.loads(meta.get("state", "null"))
+        accrued = json.loads(meta.get("accrued", "null"))
+        t = int(meta.get("t", "0"))
+    except (SafetensorError, ValueError, KeyError, RuntimeError, TypeError) as e:
+        raise CheckpointError(f"{path}: not a readable mocdqn timeline ({e})") from None
+    if probs.ndim != 4 or len(steps) != probs.shape[0]:
+        raise CheckpointError(f"{path}: probs must be [S, M, A, K] with S = len(steps), got {list(probs.shape)}")
+    return Timeline(steps, probs, tuple(state) if isinstance(state, list) else state, accrued, t)

@@ -275,7 +275,7 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     after every step; when it returns True the run saves a checkpoint and returns with
     ``interrupted=True``.
     """
-    from .checkpoint import save
+    from .checkpoint import save, save_timeline, timeline_snapshot
     from .config import default_config
     from .metrics import MetricsLogger
     from .utilities import utility as make_utility
@@ -310,12 +310,24 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
         if should_stop is not None and should_stop():
             raise _Stop
 
+    timeline: dict[str, list] = {"steps": [], "probs": []}
+
+    def snapshot(step: int) -> None:
+        timeline["steps"].append(step)
+        timeline["probs"].append(timeline_snapshot(agent))
+        save_timeline(out, timeline["steps"], timeline["probs"], task.initial_state())
+
+    if out is not None:
+        snapshot(0)
+
     def eval_hook(step: int, evals: list[Evaluation], tr: Trainer) -> None:
         fr = [e.fraction_greedy for e in evals]
         state["last_eval"] = f" | ESR/opt {min(fr):.3f}" if len(fr) > 1 else f" | ESR {evals[0].greedy.esr:.3f}/{evals[0].optimum:.3f}"
         if logger is not None:
             logger.log_eval(step, evals)
         if out is not None:
+            if not timeline["steps"] or timeline["steps"][-1] != step:
+                snapshot(step)
             save(agent, out, target=tr.target, extra={"episodes": tr.episodes,
                                                       "evaluations": [e.to_json() for e in evals]})
         if on_eval is not None:

@@ -144,3 +144,29 @@ def test_weights_name_cannot_escape_the_directory(trained, tmp_path):
     (path / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(CheckpointError, match="missing"):
         load(path)
+
+
+def test_training_writes_a_timeline_of_start_state_distributions(tmp_path):
+    from mocdqn.training import train_run
+
+    task = mocdqn.make_task("toy")
+    cfg = default_config("toy", eval_every=200, eval_episodes=1)
+    result = train_run(task, ["product"], steps=600, seed=0, config=cfg, out=tmp_path)
+    tl = checkpoint.load_timeline(tmp_path)
+    assert tl is not None
+    assert tl.steps.tolist() == [0, 200, 400, 600]
+    assert tl.probs.shape == (4, 1, task.n_actions, result.agent.support.n_total)
+    assert tl.state == tuple(task.initial_state()) and tl.t == 0
+    np.testing.assert_allclose(tl.probs.sum(-1), 1.0, atol=2e-3)  # float16 storage
+    # the last snapshot is the final agent's distribution at the start state
+    final = result.agent.return_distribution(task.observation(task.initial_state()), None, 0).probs
+    np.testing.assert_allclose(tl.probs[-1, 0], final, atol=1e-3)
+    # training changed the distribution: the first and last snapshots differ
+    assert np.abs(tl.probs[0] - tl.probs[-1]).sum() > 0.1
+
+
+def test_timeline_absent_or_corrupt(tmp_path):
+    assert checkpoint.load_timeline(tmp_path) is None
+    (tmp_path / checkpoint.TIMELINE_NAME).write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json")
+    with pytest.raises(CheckpointError, match="timeline.safetensors"):
+        checkpoint.load_timeline(tmp_path)
