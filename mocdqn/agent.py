@@ -226,16 +226,20 @@ class Agent:
         """``[B, A]`` bool: the task's legal actions at a batch of observations."""
         return torch.as_tensor(self.task.legal_actions(np.asarray(obs)))
 
-    def scores(self, obs, accrued, t, utilities: Sequence[Utility] | None = None) -> torch.Tensor:
+    def scores(self, obs, accrued, t, utilities: Sequence[Utility] | None = None,
+               learner: int | None = None) -> torch.Tensor:
         """Expected utility ``[M, B, A]`` of every learner's actions at a batch of decision points
-        (``-inf`` for illegal actions)."""
+        (``-inf`` for illegal actions); with ``learner``, that learner's only, ``[B, A]``."""
         obs = np.asarray(obs)
         accrued_t = torch.as_tensor(np.asarray(accrued, dtype=np.float32))
         t_t = torch.as_tensor(np.asarray(t))
         with torch.no_grad():
-            p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy()))
+            p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy()), learner)
             ret = translated_atoms(self.atoms, accrued_t, t_t, self.gamma)
-            q = expected_utilities(p, ret, utilities or self.utilities)
+            if learner is None:
+                q = expected_utilities(p, ret, utilities or self.utilities)
+            else:
+                q = expected_utilities(p[None], ret, utilities or [self.utilities[learner]])[0]
             return mask_illegal(q, self.legal(obs))
 
     def return_distribution(self, obs, accrued=None, t: int = 0, utility=None, learner: int | None = None) -> ReturnDistribution:

@@ -174,6 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="train the toy MO-MDP (paper protocol), evaluate, draw Figure 2")
     demo.add_argument("--out", default="runs/demo-toy")
     demo.add_argument("--seed", type=int, default=0)
+
+    srv = sub.add_parser("serve", help="start the dashboard (HTTP API + viser 3-D view)")
+    srv.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, loopback)")
+    srv.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
+    srv.add_argument("--viser-port", type=int, default=8081, help="viser port (default 8081; 0: any free port)")
+    srv.add_argument("--checkpoints", default="runs", help="folder of user checkpoints and dashboard runs (default runs)")
     return parser
 
 
@@ -384,8 +390,22 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_serve(args) -> int:
+    from pydantic import ValidationError
+
+    from app.server import run
+    from app.settings import Settings
+
+    try:
+        settings = Settings(host=args.host, port=args.port, viser_port=args.viser_port, checkpoints_dir=args.checkpoints)
+    except ValidationError as e:
+        err = e.errors()[0]
+        raise CLIError(f"{'.'.join(str(x) for x in err['loc'])}: {err['msg']}") from None
+    return run(settings)
+
+
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "optimum": cmd_optimum, "inspect": cmd_inspect,
-            "figure2": cmd_figure2, "demo": cmd_demo}
+            "figure2": cmd_figure2, "demo": cmd_demo, "serve": cmd_serve}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

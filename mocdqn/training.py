@@ -82,7 +82,7 @@ class Trainer:
             p.requires_grad_(False)
         self._params = list(agent.network.parameters())
         self._target_params = list(self.target.parameters())
-        self.optimizer = torch.optim.Adam(self._params, lr=self.config.learning_rate, foreach=True)
+        self.optimizer = torch.optim.Adam(self._params, lr=self.config.learning_rate, fused=True)
         self.env = agent.task.make_env()
         obs, _ = self.env.reset(seed=seed)
         self.obs_shape = np.asarray(obs).shape
@@ -106,34 +106,38 @@ class Trainer:
         frac = min(1.0, step / span)
         return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
 
-    def behaviour_action(self, step: int) -> tuple[int, np.ndarray]:
+    def behaviour_action(self, step: int) -> tuple[int, int | None]:
         """Each learner proposes an action from its ESR softmax policy mixed with epsilon-uniform
         exploration; one proposal is picked at random (Alg. 1, lines 10-15).
 
-        Picking a random learner's ``(1 - eps) softmax_m + eps uniform`` proposal is the same draw
-        as "with probability eps explore uniformly, else take a random learner's softmax
-        proposal", which is how it is computed. With ``exploration_duration > 1`` an exploratory
-        action is repeated for a zeta-distributed number of steps (temporally-extended epsilon,
-        Dabney et al. 2021), which reaches far corners of grid worlds that a random walk does not.
+        Returns ``(action, learner whose proposal it is)`` (learner None for an exploratory
+        action). Picking a random learner's ``(1 - eps) softmax_m + eps uniform`` proposal is
+        the same draw as "with probability eps explore uniformly, else pick a learner m
+        uniformly and sample from softmax_m", which is how it is computed: the proposals of
+        the learners that are not picked never influence the step, so they are not computed
+        (one learner's forward pass and utility per step instead of M). With
+        ``exploration_duration > 1`` an exploratory action is repeated for a zeta-distributed
+        number of steps (temporally-extended epsilon, Dabney et al. 2021), which reaches far
+        corners of grid worlds that a random walk does not.
         """
         agent = self.agent
         obs = np.asarray(self._obs)[None]
-        q = agent.scores(obs, self._accrued[None], np.array([self._t]))[:, 0]                     # [M, A]
-        pi = softmax_policy(q.double(), self.config.temperature, 0.0).numpy()                      # [M, A]
-        u = self.rng.random(agent.n_learners)
-        proposals = np.minimum((pi.cumsum(-1) < u[:, None]).sum(-1), agent.task.n_actions - 1)
         legal = np.flatnonzero(agent.task.legal_actions(obs)[0])
         if self._repeat_left > 0 and self._repeat_action in legal:
             self._repeat_left -= 1
-            return self._repeat_action, proposals
+            return self._repeat_action, None
         self._repeat_left = 0
         if self.rng.random() < self.epsilon(step):
             a = int(self.rng.choice(legal))
             if self.config.exploration_duration > 1.0:
                 n = int(min(self.rng.zipf(self.config.exploration_duration), agent.task.horizon))
                 self._repeat_action, self._repeat_left = a, n - 1
-            return a, proposals
-        return int(proposals[self.rng.integers(agent.n_learners)]), proposals
+            return a, None
+        m = int(self.rng.integers(agent.n_learners))
+        q = agent.scores(obs, self._accrued[None], np.array([self._t]), learner=m)[0]          # [A]
+        pi = softmax_policy(q.double(), self.config.temperature, 0.0).numpy()
+        a = int(min((pi.cumsum() < self.rng.random()).sum(), agent.task.n_actions - 1))
+        return a, m
 
     def env_step(self, step: int) -> dict | None:
         """One environment step; returns episode info when an episode ends."""
