@@ -17,20 +17,38 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
     task = mocdqn.make_task(job["env"], **job.get("task", {}))
     config = mocdqn.default_config(task.name, **job.get("config", {}))
     t0 = time.perf_counter()
-    curve: list[tuple[int, float]] = []
+    curve: list[tuple[int, float]] = []              # (step, worst learner's fraction of its optimum)
+    learner_curves: list[tuple[int, list[float]]] = []
+
     def on_eval(step, evs):
-        curve.append((step, evs[0].fraction_greedy))
+        fractions = [e.fraction_greedy for e in evs]
+        curve.append((step, min(fractions)))
+        learner_curves.append((step, fractions))
         if job.get("verbose"):
-            print(f"  seed {job['seed']} step {step}: greedy ESR {evs[0].greedy.esr:.4f} "
-                  f"(fraction {evs[0].fraction_greedy:.4f}), {time.perf_counter() - t0:.0f} s", flush=True)
+            print(f"  seed {job['seed']} step {step}: greedy ESR {[round(e.greedy.esr, 4) for e in evs]} "
+                  f"(fractions {[round(f, 4) for f in fractions]}), {time.perf_counter() - t0:.0f} s", flush=True)
 
     result = train_run(task, job["utilities"], steps=job["steps"], seed=job["seed"], config=config,
                        out=job.get("out"), on_eval=on_eval)
     wall = time.perf_counter() - t0
     evals = result.evaluations
-    return {"seed": job["seed"], "wall_s": wall, "steps": job["steps"], "steps_per_s": job["steps"] / wall,
-            "evaluations": [e.to_json() for e in evals], "curve": curve,
-            "first_step_at_099": next((s for s, f in curve if f >= 0.99), None)}
+    out = {"seed": job["seed"], "wall_s": wall, "steps": job["steps"], "steps_per_s": job["steps"] / wall,
+           "evaluations": [e.to_json() for e in evals], "curve": curve, "learner_curves": learner_curves,
+           "first_step_at_099": next((s for s, f in curve if f >= 0.99), None)}
+    if job.get("paths"):
+        from mocdqn.evaluation import greedy_path
+        from mocdqn.oracle import exact_optimum
+
+        paths = []
+        for m, u in enumerate(result.agent.utilities):
+            path = greedy_path(result.agent, learner=m)
+            last = path[-1]
+            reached = [a + (task.gamma[j] ** last.t) * r for j, (a, r) in enumerate(zip(last.accrued, last.reward))]
+            opt = exact_optimum(task, u)
+            paths.append({"learner": m, "utility": u.spec, "reached": reached, "steps": len(path),
+                          "optimal_return": list(opt.final_return), "optimum": opt.value})
+        out["paths"] = paths
+    return out
 
 
 def common_arguments(p) -> None:
@@ -39,13 +57,17 @@ def common_arguments(p) -> None:
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--jobs", type=int, default=2, help="processes (one torch thread each)")
     p.add_argument("--verbose", action="store_true", help="print every evaluation as it happens")
+    p.add_argument("--out", default=None, help="write each seed's checkpoint to OUT/seed-<s>")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a hyper-parameter of mocdqn.Config, e.g. --set exploration_duration=2")
 
 
-def seed_jobs(args, env: str, task: dict, utilities: list) -> list[dict[str, Any]]:
+def seed_jobs(args, env: str, task: dict, utilities: list, **extra) -> list[dict[str, Any]]:
+    """One job per seed; with ``args.out`` each seed's checkpoint goes to ``OUT/seed-<s>``."""
+    out = getattr(args, "out", None)
     return [{"env": env, "task": task, "utilities": utilities, "steps": args.steps, "seed": s,
-             "verbose": args.verbose, "config": parse_overrides(args.set)} for s in range(args.seeds)]
+             "verbose": args.verbose, "config": parse_overrides(args.set),
+             "out": f"{out}/seed-{s}" if out else None, **extra} for s in range(args.seeds)]
 
 
 def run_seeds(jobs: list[dict[str, Any]], processes: int) -> list[dict[str, Any]]:

@@ -175,6 +175,11 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="runs/demo-toy")
     demo.add_argument("--seed", type=int, default=0)
 
+    exp = sub.add_parser("export", help="copy a checkpoint for inference only (no target network; with its "
+                                        "timeline and logs), e.g. to ship it")
+    exp.add_argument("dir", help="checkpoint directory to read")
+    exp.add_argument("out", help="directory to write (created; must not hold another checkpoint)")
+
     srv = sub.add_parser("serve", help="start the dashboard (HTTP API + viser 3-D view)")
     srv.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, loopback)")
     srv.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
@@ -390,6 +395,27 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    import shutil
+
+    from .checkpoint import CONFIG_NAME, TIMELINE_NAME, load, read_config, save
+
+    src, out = Path(args.dir), Path(args.out)
+    if out.resolve() == src.resolve():
+        raise CLIError("out: must differ from dir")
+    if (out / CONFIG_NAME).exists():
+        raise CLIError(f"out: {out} already holds a checkpoint; remove it first")
+    agent = load(src)
+    extra = {k: v for k, v in read_config(src).items() if k in ("episodes", "evaluations")}
+    save(agent, out, extra=extra)
+    for name in (TIMELINE_NAME, "metrics.jsonl", "eval.csv"):
+        if (src / name).is_file():
+            shutil.copyfile(src / name, out / name)
+    size = sum(f.stat().st_size for f in out.iterdir() if f.is_file())
+    print(f"wrote {out} ({size / 2**20:.1f} MiB, {agent.n_learners} learner(s), {agent.steps} steps)")
+    return 0
+
+
 def cmd_serve(args) -> int:
     from pydantic import ValidationError
 
@@ -405,7 +431,7 @@ def cmd_serve(args) -> int:
 
 
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "optimum": cmd_optimum, "inspect": cmd_inspect,
-            "figure2": cmd_figure2, "demo": cmd_demo, "serve": cmd_serve}
+            "figure2": cmd_figure2, "demo": cmd_demo, "export": cmd_export, "serve": cmd_serve}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -164,3 +164,27 @@ def test_train_a_family_as_distributed(capsys, tmp_path):
     assert [u.params["deadline"] for u in agent.utilities] == [15, 16, 17, 18, 19]
     rows = (out_dir / "eval.csv").read_text().splitlines()[1:]
     assert [r.split(",")[1] for r in rows] == ["0", "1", "2", "3", "4"]
+
+
+def test_export_drops_the_target_network_and_keeps_the_agent(capsys, tmp_path):
+    import numpy as np
+    from safetensors.torch import load_file
+
+    src, out = tmp_path / "run", tmp_path / "ship"
+    code, _, _ = run_main(capsys, "train", "toy", "--utility", "product", "--steps", "300", "--out", str(src),
+                          "--eval-every", "100")
+    assert code == 0
+    code, text, _ = run_main(capsys, "export", str(src), str(out))
+    assert code == 0 and "1 learner(s)" in text
+    weights = [f for f in out.iterdir() if f.name.startswith("weights-")]
+    assert len(weights) == 1
+    names = load_file(weights[0]).keys()
+    assert names and all(k.startswith("online.") for k in names)
+    assert (out / "timeline.safetensors").is_file() and (out / "eval.csv").is_file()
+    a, b = mocdqn.load(src), mocdqn.load(out)
+    obs = a.task.observation(a.task.initial_state())
+    np.testing.assert_array_equal(a.return_distribution(obs).probs, b.return_distribution(obs).probs)
+    assert b.steps == a.steps == 300
+    # refusing to overwrite another checkpoint
+    code, _, err = run_main(capsys, "export", str(src), str(out))
+    assert code == 2 and "out:" in err
