@@ -87,12 +87,11 @@ class Oracle:
         self._model: dict[tuple[Hashable, int], tuple[tuple[float, Hashable, tuple[float, ...], bool], ...]] = {}
         self._acc: dict[_NodeKey, tuple[float, ...]] = {}
         self._edges: dict[_NodeKey, tuple[tuple[_Child, ...], ...]] = {}  # per action
-        self._q_best: dict[_NodeKey, np.ndarray] = {}
-        self._q_worst: dict[_NodeKey, np.ndarray] = {}
-        self._v_best: dict[_NodeKey, float] = {}
-        self._v_worst: dict[_NodeKey, float] = {}
+        self._q_best = _Table(array=True)    # node -> float64 [n_actions]
+        self._q_worst = _Table(array=True)
+        self._v_best = _Table()              # node -> float
+        self._v_worst = _Table()
         self._leaf_acc: dict[tuple[float, ...], tuple[float, ...]] = {}
-        self._leaf_value: dict[tuple[float, ...], float] = {}
 
     # ---- queries ---------------------------------------------------------------------------------
 
@@ -192,66 +191,23 @@ class Oracle:
         root = self._root(state, accrued, t)
         if root in self._v_best:
             return root
-        horizon, n_actions = self.task.horizon, self.task.n_actions
-        # Forward: expand every node not yet valued (a node reached twice is expanded once).
-        expanded: list[_NodeKey] = []
-        seen: set[_NodeKey] = set()
-        new_leaves: list[tuple[float, ...]] = []
-        stack = [root]
-        while stack:
-            key = stack.pop()
-            if key in seen or key in self._v_best:
-                continue
-            seen.add(key)
-            state_, _, t_ = key
-            acc, discount = self._acc[key], self._discount(t_)
-            per_action = []
-            for action in range(n_actions):
-                children = []
-                for p, next_state, reward, terminated in self._outcomes(state_, action):
-                    acc2 = tuple(x + g * r for x, g, r in zip(acc, discount, reward))
-                    acc_key = self._round(acc2)
-                    if terminated or t_ + 1 >= horizon:
-                        if acc_key not in self._leaf_value and acc_key not in self._leaf_acc:
-                            new_leaves.append(acc_key)
-                        self._leaf_acc.setdefault(acc_key, acc2)
-                        children.append((p, True, acc_key, reward))
-                    else:
-                        child = (next_state, acc_key, t_ + 1)
-                        self._acc.setdefault(child, acc2)
-                        if child not in seen and child not in self._v_best:
-                            stack.append(child)
-                        children.append((p, False, child, reward))
-                per_action.append(tuple(children))
-            self._edges[key] = tuple(per_action)
-            expanded.append(key)
-        # Ended episodes: one batched call of the utility.
-        pending = [leaf for leaf in new_leaves if leaf not in self._leaf_value]
-        if pending:
-            for leaf, u in zip(pending, self._utility([self._leaf_acc[leaf] for leaf in pending])):
-                self._leaf_value[leaf] = u
-        # Backward: children live at t + 1, so decreasing t values every child before its parent.
-        expanded.sort(key=lambda k: k[2], reverse=True)
-        leaf_value, v_best, v_worst = self._leaf_value, self._v_best, self._v_worst
-        for key in expanded:
-            best = np.empty(n_actions)
-            worst = np.empty(n_actions)
-            for action, children in enumerate(self._edges[key]):
-                hi = lo = 0.0
-                for p, ends, child, _ in children:
-                    if ends:
-                        hi += p * leaf_value[child]
-                        lo += p * leaf_value[child]
-                    else:
-                        hi += p * v_best[child]
-                        lo += p * v_worst[child]
-                best[action], worst[action] = hi, lo
-            self._q_best[key], self._q_worst[key] = best, worst
-            v_best[key], v_worst[key] = float(best.max()), float(worst.min())
+        graph = _graph(self.task, root, self._acc[root], self.decimals)
+        # the utility-independent part is shared by every Oracle of this task; only the leaves'
+        # utilities and the backward pass depend on the utility
+        self._edges.update(graph.edges)
+        self._acc.update(graph.acc)
+        self._leaf_acc.update(graph.leaf_acc)
+        leaf_values = np.asarray(self._utility(graph.leaf_tensor), dtype=np.float64) if graph.leaves else np.zeros(0)
+        q_best, q_worst = graph.backward(leaf_values)
+        index = graph.node_index
+        self._q_best.add(index, q_best)
+        self._q_worst.add(index, q_worst)
+        self._v_best.add(index, q_best.max(1))
+        self._v_worst.add(index, q_worst.min(1))
         return root
 
-    def _utility(self, returns: list[tuple[float, ...]]) -> list[float]:
-        x = torch.tensor(returns, dtype=torch.float64)
+    def _utility(self, returns) -> list[float]:
+        x = torch.as_tensor(returns, dtype=torch.float64)
         with torch.no_grad():
             try:
                 out = self.utility(x)
@@ -271,6 +227,151 @@ def _argmax(q: np.ndarray) -> int:
     """First action within a relative 1e-9 of the best, so float noise does not break ties at random."""
     best = float(q.max())
     return int(np.flatnonzero(q >= best - 1e-9 * max(1.0, abs(best)))[0])
+
+
+# ---- the utility-independent expansion, shared by every Oracle of a task ---------------------------
+
+
+_MODELS: dict[str, dict] = {}
+_GRAPHS: "OrderedDict[tuple, _Graph]" = None  # type: ignore[assignment]
+_GRAPH_CACHE_SIZE = 64
+
+
+def _task_key(task: Task) -> str:
+    import json
+
+    return json.dumps(task.to_json(), sort_keys=True)
+
+
+class _Graph:
+    """The tree of (state, rounded accrued, t) nodes below one root, with its edges as arrays.
+
+    Expanding it (the environment model and the accrued-return arithmetic) is the costly,
+    utility-independent part of a query; :meth:`backward` does the rest for one utility in a
+    few numpy operations per time layer, so editing a utility's parameters re-solves fast.
+    """
+
+    def __init__(self, task: Task, root: _NodeKey, root_acc: tuple[float, ...], decimals: int):
+        model = _MODELS.setdefault(_task_key(task), {})
+        horizon, n_actions = task.horizon, task.n_actions
+        gammas = task.gamma
+
+        def rnd(acc):
+            return tuple(round(x, decimals) + 0.0 for x in acc)
+
+        def outcomes(state, action):
+            key = (state, action)
+            if key not in model:
+                model[key] = tuple((p, s2, tuple(float(x) for x in r), term)
+                                   for p, s2, r, term in task.transitions(state, action))
+            return model[key]
+
+        self.acc: dict[_NodeKey, tuple[float, ...]] = {root: root_acc}
+        self.edges: dict[_NodeKey, tuple[tuple[_Child, ...], ...]] = {}
+        self.leaf_acc: dict[tuple[float, ...], tuple[float, ...]] = {}
+        leaf_index: dict[tuple[float, ...], int] = {}
+        node_index: dict[_NodeKey, int] = {}
+        nodes: list[_NodeKey] = []
+        stack = [root]
+        while stack:
+            key = stack.pop()
+            if key in node_index:
+                continue
+            node_index[key] = len(nodes)
+            nodes.append(key)
+            state_, _, t_ = key
+            acc = self.acc[key]
+            discount = tuple(g ** t_ for g in gammas)
+            per_action = []
+            for action in range(n_actions):
+                children = []
+                for p, next_state, reward, terminated in outcomes(state_, action):
+                    acc2 = tuple(x + g * r for x, g, r in zip(acc, discount, reward))
+                    acc_key = rnd(acc2)
+                    if terminated or t_ + 1 >= horizon:
+                        if acc_key not in leaf_index:
+                            leaf_index[acc_key] = len(leaf_index)
+                            self.leaf_acc[acc_key] = acc2
+                        children.append((p, True, acc_key, reward))
+                    else:
+                        child = (next_state, acc_key, t_ + 1)
+                        self.acc.setdefault(child, acc2)
+                        if child not in node_index:
+                            stack.append(child)
+                        children.append((p, False, child, reward))
+                per_action.append(tuple(children))
+            self.edges[key] = tuple(per_action)
+        self.nodes = nodes
+        self.leaves = list(leaf_index)
+        self.leaf_tensor = torch.tensor([self.leaf_acc[k] for k in self.leaves], dtype=torch.float64)
+        self.node_index = node_index
+        self.n_actions = n_actions
+        # edges as arrays, grouped by the time layer of their parent (children live at t + 1)
+        rows = [(node_index[key], a, p, ends, leaf_index[c] if ends else node_index[c], key[2])
+                for key in nodes for a, children in enumerate(self.edges[key]) for p, ends, c, _ in children]
+        e = np.array(rows, dtype=np.float64).reshape(-1, 6)
+        node_t = np.array([key[2] for key in nodes])
+        self._layers = []
+        for t_ in sorted(set(node_t.tolist()), reverse=True):
+            sel = e[e[:, 5] == t_]
+            self._layers.append((sel[:, 0].astype(np.int64), sel[:, 1].astype(np.int64), sel[:, 2],
+                                 sel[:, 3].astype(bool), sel[:, 4].astype(np.int64)))
+
+    def backward(self, leaf_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q of every node and action under the best and under the worst policy, ``[N, A]`` each."""
+        n = len(self.nodes)
+        q_best = np.zeros((n, self.n_actions))
+        q_worst = np.zeros((n, self.n_actions))
+        v_best = np.zeros(n)
+        v_worst = np.zeros(n)
+        for node, action, prob, ends, target in self._layers:
+            leaf_v = leaf_values[np.where(ends, target, 0)] if len(leaf_values) else 0.0
+            hi = prob * np.where(ends, leaf_v, v_best[np.where(ends, 0, target)])
+            lo = prob * np.where(ends, leaf_v, v_worst[np.where(ends, 0, target)])
+            np.add.at(q_best, (node, action), hi)
+            np.add.at(q_worst, (node, action), lo)
+            layer = np.unique(node)
+            v_best[layer] = q_best[layer].max(1)
+            v_worst[layer] = q_worst[layer].min(1)
+        return q_best, q_worst
+
+
+class _Table:
+    """Read-only node -> value lookups over the solved graphs of one Oracle (no per-node dicts)."""
+
+    def __init__(self, array: bool = False):
+        self._parts: list[tuple[dict, np.ndarray]] = []
+        self._array = array
+
+    def add(self, index: dict, values: np.ndarray) -> None:
+        self._parts.insert(0, (index, values))
+
+    def __contains__(self, key) -> bool:
+        return any(key in index for index, _ in self._parts)
+
+    def __getitem__(self, key):
+        for index, values in self._parts:
+            i = index.get(key)
+            if i is not None:
+                return values[i] if self._array else float(values[i])
+        raise KeyError(key)
+
+
+def _graph(task: Task, root: _NodeKey, root_acc: tuple[float, ...], decimals: int) -> _Graph:
+    global _GRAPHS
+    from collections import OrderedDict
+
+    if _GRAPHS is None:
+        _GRAPHS = OrderedDict()
+    key = (_task_key(task), root, decimals)
+    graph = _GRAPHS.get(key)
+    if graph is None:
+        graph = _GRAPHS[key] = _Graph(task, root, root_acc, decimals)
+        while len(_GRAPHS) > _GRAPH_CACHE_SIZE:
+            _GRAPHS.popitem(last=False)
+    else:
+        _GRAPHS.move_to_end(key)
+    return graph
 
 
 # ---- module-level API: a fresh Oracle (fresh memo tables) per call ----------------------------------

@@ -262,3 +262,27 @@ def test_normalised_score():
     assert normalised_score(11.0, 15.0, 11.0) == 0.0
     assert normalised_score(-100.0, 3.7, -6561.7) == pytest.approx((6461.7) / (6565.4))
     assert math.isnan(normalised_score(1.0, 1.0, 1.0))
+
+
+def test_shared_expansion_gives_the_same_answers_as_a_fresh_one():
+    """The utility-independent expansion is cached per task and root; re-solving it for another
+    utility must equal solving from scratch (caches cleared)."""
+    import mocdqn
+    from mocdqn import oracle as oracle_mod
+
+    task = mocdqn.make_task("deep-sea-treasure")
+    specs = [f"dst-debt:debt=20,deadline={d}" for d in (15, 16, 17.5, 19)]
+    warm = [oracle_mod.exact_optimum(task, mocdqn.utility(s)) for s in specs]
+    warm_q = [oracle_mod.action_values(task, mocdqn.utility(s), (2, 3), (0.0, -7.0), 7) for s in specs]
+    cold, cold_q = [], []
+    for s in specs:
+        oracle_mod._GRAPHS.clear()
+        oracle_mod._MODELS.clear()
+        cold.append(oracle_mod.exact_optimum(task, mocdqn.utility(s)))
+        cold_q.append(oracle_mod.action_values(task, mocdqn.utility(s), (2, 3), (0.0, -7.0), 7))
+    for w, c in zip(warm, cold):
+        assert (w.value, w.first_action, w.final_return, w.worst) == (c.value, c.first_action, c.final_return, c.worst)
+        assert w.trajectory == c.trajectory
+    for w, c in zip(warm_q, cold_q):
+        np.testing.assert_array_equal(w, c)
+    assert [round(w.final_return[0], 4) for w in warm] == [20.3, 22.4, 22.4, 23.7]
