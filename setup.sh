@@ -11,4 +11,13 @@ fi
 export PIP_DISABLE_PIP_VERSION_CHECK=1
 .venv/bin/python -m pip install -q "torch==2.13.0"
 .venv/bin/python -m pip install -q -e ".[dev]"
+# The dashboard's browser tests drive Debian's Chromium (never a downloaded browser).
+if [ ! -x /usr/bin/chromium ]; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        DEBIAN_FRONTEND=noninteractive apt-get update -q >/dev/null
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null
+    else
+        echo "setup: /usr/bin/chromium missing (apt-get install -y chromium as root); the browser tests will be skipped"
+    fi
+fi
 echo "setup: ok ($(.venv/bin/python -c 'import torch, mocdqn; print("mocdqn", mocdqn.__version__, "torch", torch.__version__)'))"

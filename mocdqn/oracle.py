@@ -220,7 +220,13 @@ class Oracle:
             raise ValueError(
                 f"utility: must map returns [N, {x.shape[1]}] to [N] values, got {out.numel()} values for N={len(returns)}"
             )
-        return out.to(torch.float64).tolist()
+        out = out.to(torch.float64)
+        bad = torch.isnan(out)
+        if bool(bad.any()):
+            example = [round(float(v), 6) for v in x[int(torch.nonzero(bad)[0, 0])]]
+            raise ValueError(f"utility: is not a number (NaN) at the reachable return {example}; it must be "
+                             f"defined on every return the episode can end with (check divisions and logs)")
+        return out.tolist()
 
 
 def _argmax(q: np.ndarray) -> int:

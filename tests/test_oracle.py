@@ -286,3 +286,11 @@ def test_shared_expansion_gives_the_same_answers_as_a_fresh_one():
     for w, c in zip(warm_q, cold_q):
         np.testing.assert_array_equal(w, c)
     assert [round(w.final_return[0], 4) for w in warm] == [20.3, 22.4, 22.4, 23.7]
+
+
+def test_a_utility_that_is_nan_somewhere_is_a_clear_error():
+    import mocdqn
+
+    task = mocdqn.make_task("toy")
+    with pytest.raises(ValueError, match=r"utility: is not a number \(NaN\) at the reachable return"):
+        mocdqn.exact_optimum(task, mocdqn.utility("expr:(r0 - 5) / (r0 - 5)", n_objectives=2))

@@ -1,0 +1,46 @@
+"""Agents: list, load a checkpoint, states/layout, distribution, timeline."""
+from __future__ import annotations
+
+from fastapi import APIRouter, Query
+from fastapi.responses import JSONResponse
+
+from ..deps import AgentDep, DistributionsDep, RegistryDep
+from ..schemas import AgentInfo, DistributionRequest, DistributionResponse, LoadRequest, StatesResponse, TimelineResponse
+from ..services import distribution, layout, timeline as timeline_service
+
+router = APIRouter(prefix="/api/agents", tags=["agents"])
+
+
+@router.get("", response_model=list[AgentInfo])
+def list_agents(registry: RegistryDep):
+    return [e.info() for e in registry.list()]
+
+
+@router.post("/load", response_model=AgentInfo)
+def load_agent(body: LoadRequest, registry: RegistryDep):
+    return registry.load_checkpoint(body.path).info()
+
+
+@router.get("/{agent_id}/states", response_model=StatesResponse)
+def states(entry: AgentDep):
+    return layout.states_listing(entry)
+
+
+def distribution_payload(entry, body: DistributionRequest, service) -> dict:
+    q = distribution.validate(entry, body.state, body.accrued, body.t, body.utility, body.learner, body.objectives,
+                              body.include_probs)
+    return service.compute(entry, q)
+
+
+@router.post("/{agent_id}/distribution", response_model=None,
+             responses={200: {"model": DistributionResponse, "description": "the distribution view of one decision point"}})
+def get_distribution(body: DistributionRequest, entry: AgentDep, service: DistributionsDep) -> JSONResponse:
+    # JSONResponse directly: FastAPI's jsonable_encoder would walk every probability again
+    return JSONResponse(distribution_payload(entry, body, service))
+
+
+@router.get("/{agent_id}/timeline", response_model=None, responses={200: {"model": TimelineResponse}})
+def get_timeline(entry: AgentDep, objectives: str = Query("0,1", description="the pair, e.g. 0,1"),
+                 learner: int = Query(0, ge=0)) -> JSONResponse:
+    with entry.lock:
+        return JSONResponse(timeline_service.timeline(entry, objectives, learner))

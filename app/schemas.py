@@ -1,0 +1,230 @@
+"""Request and response schemas of the HTTP API (docs/dashboard-api.md), apart from the domain code.
+
+Requests are strict (unknown fields are refused, numbers must be finite); large responses
+(distributions, timelines) are built as plain JSON by the services and only documented here,
+so that 10^4-atom payloads are not validated twice.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+UtilitySpec = dict[str, Any] | str
+"""``{"name": ..., "params": {...}}`` or a compact spec such as ``"dst-debt:debt=20,deadline=17"``."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# ---------------------------------------------------------------------------------------- agents
+class UtilityJSON(BaseModel):
+    name: str
+    params: dict[str, Any] = {}
+
+
+class LearnerInfo(BaseModel):
+    index: int
+    utility: UtilityJSON
+    spec: str
+
+
+class SupportInfo(BaseModel):
+    v_min: list[float]
+    v_max: list[float]
+    n_atoms: list[int]
+
+
+class AgentInfo(BaseModel):
+    id: str
+    title: str
+    env: str
+    map: str | None
+    objectives: list[str]
+    objective_indices: list[int]
+    gamma: list[float]
+    n_actions: int
+    action_names: list[str]
+    utility: UtilityJSON
+    learners: list[LearnerInfo]
+    support: SupportInfo
+    algorithm: Literal["mo-cdqn", "distributed"]
+    steps: int
+    source: Literal["shipped", "checkpoint", "run"]
+    path: str
+    has_timeline: bool
+
+
+class LoadRequest(Strict):
+    path: str = Field(description="directory relative to the checkpoints folder")
+
+
+class StateRow(BaseModel):
+    id: str
+    state: list[int]
+    label: str
+    accrued: list[float]
+    t: int
+    on_greedy_path: bool
+    terminal: bool
+
+
+class StatesResponse(BaseModel):
+    layout: dict[str, Any]
+    start: str
+    states: list[StateRow]
+
+
+# ---------------------------------------------------------------------------------- distribution
+class DistributionRequest(Strict):
+    state: list[int] = Field(description="a reachable state, e.g. [0, 0]; GET /api/agents/{id}/states lists them")
+    accrued: list[Finite] | None = Field(None, description="discounted return collected so far, one per objective (default 0)")
+    t: int = Field(0, ge=0, description="time step, 0..horizon-1")
+    utility: UtilitySpec | None = Field(None, description="utility scoring the actions (default: the learner's)")
+    learner: int | None = Field(None, ge=0, description="learner index (default: resolved from the utility)")
+    objectives: list[int] = Field([0, 1], description="the pair of objectives of the joint heatmap")
+    include_probs: bool = Field(False, description="also return the full joint distribution [K] per action")
+
+
+class ActionDistribution(BaseModel):
+    action: int
+    name: str
+    legal: bool
+    expected_return: list[float]
+    expected_utility: float | None      # null when the utility is not finite there (an expr)
+    joint: list[list[float]]
+    marginals: list[list[float]]
+    probs: list[float] | None = None
+
+
+class RolloutStep(BaseModel):
+    state: list[int]
+    action: int
+    reward: list[float]
+    accrued: list[float]
+    t: int
+
+
+class Rollout(BaseModel):
+    steps: list[RolloutStep]
+    # "return" is a keyword: the alias keeps the JSON name
+    return_: list[float] = Field(alias="return")
+    utility: float | None
+
+
+class Trajectory(BaseModel):
+    states: list[list[int]]
+    actions: list[int]
+
+
+class OptimumInfo(BaseModel):
+    value: float | None
+    first_action: int | None
+    trajectory: Trajectory
+    final_return: list[float]
+
+
+class DistributionResponse(BaseModel):
+    agent: str
+    learner: int
+    learner_utility: UtilityJSON
+    utility: UtilityJSON
+    answered_by: Literal["learner", "nearest-learner", "rescalarised"]
+    state: list[int]
+    accrued: list[float]
+    t: int
+    objective_names: list[str]
+    action_names: list[str]
+    support: SupportInfo
+    pair: list[int]
+    axes: list[list[float]]
+    actions: list[ActionDistribution]
+    greedy_action: int
+    rollout: Rollout
+    optimum: OptimumInfo
+
+
+class TimelineResponse(BaseModel):
+    state: list[int]
+    accrued: list[float]
+    t: int
+    steps: list[int]
+    pair: list[int]
+    axes: list[list[float]]
+    snapshots: list[dict[str, Any]]
+
+
+# --------------------------------------------------------------------------------------- view3d
+class View3DRequest(Strict):
+    agent: str
+    state: list[int]
+    accrued: list[Finite] | None = None
+    t: int = Field(0, ge=0)
+    utility: UtilitySpec | None = None
+    learner: int | None = Field(None, ge=0)
+    action: int = Field(0, ge=0)
+
+
+class View3DResponse(BaseModel):
+    ok: bool
+    objects: int
+
+
+# ----------------------------------------------------------------------------------------- runs
+class RunRequest(Strict):
+    env: str = Field(description="toy, fruit-tree or deep-sea-treasure")
+    objectives: list[int] | None = None
+    map: str | None = None
+    utility: UtilitySpec | None = None
+    utilities: list[UtilitySpec] | None = None
+    family: str | None = Field(None, description="e.g. 'dst-debt:debt=20,deadline=15..19' (one learner each)")
+    algo: Literal["mo-cdqn", "distributed"] | None = None
+    steps: int = Field(gt=0, description="environment steps (at most Settings.max_steps)")
+    seed: int = Field(0, ge=0)
+    n_atoms: list[int] | None = Field(None, description="atoms per objective (default per environment)")
+    v_min: list[Finite] | None = None
+    v_max: list[Finite] | None = None
+
+
+class LearnerEval(BaseModel):
+    learner: int
+    utility: str
+    esr: float
+    optimum: float
+    fraction: float | None
+
+
+class EvalRow(BaseModel):
+    steps: int
+    learners: list[LearnerEval]
+
+
+class RunInfo(BaseModel):
+    id: str
+    status: Literal["queued", "running", "finished", "failed", "cancelled"]
+    steps_done: int
+    steps_total: int
+    evaluations: list[EvalRow]
+    agent_id: str | None
+    error: str | None
+    created: str
+
+
+# ---------------------------------------------------------------------------------------- misc
+class Health(BaseModel):
+    status: Literal["ok"]
+    version: str
+    agents: int
+
+
+class ClientConfig(BaseModel):
+    viser_url: str | None
+    version: str
+
+
+class UtilityInfo(BaseModel):
+    name: str
+    doc: str
+    params: list[dict[str, Any]]

@@ -1,0 +1,366 @@
+"""The distribution view: what the agent predicts at one (state, accrued, t), what its greedy policy
+then does through the exact model, and what the exact oracle says is optimal from there.
+
+Oracle results are cached: one `mocdqn.oracle.Oracle` per (task recipe, utility) keeps its memo
+tables across queries, and finished `Optimum`s are memoised per (recipe, utility, state, accrued, t).
+"""
+from __future__ import annotations
+
+import json
+import math
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+import mocdqn
+from mocdqn.agent import translated_atoms
+from mocdqn.oracle import Oracle
+from mocdqn.utilities import UtilityError
+
+from ..errors import ApiError, from_library
+from .layout import recipe_dict, recipe_key, states_listing, terminal_states
+from .registry import AgentEntry
+
+
+PROB_DECIMALS = 10
+
+
+class LRU:
+    """A small thread-safe LRU map (functools.lru_cache cannot take unhashable numpy inputs or share a lock)."""
+
+    def __init__(self, maxsize: int):
+        self.maxsize = maxsize
+        self._data: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
+        self.hits = self.misses = 0
+
+    def get(self, key):
+        with self._lock:
+            if key in self._data:
+                self._data.move_to_end(key)
+                self.hits += 1
+                return self._data[key]
+            self.misses += 1
+            return None
+
+    def put(self, key, value) -> None:
+        with self._lock:
+            self._data[key] = value
+            self._data.move_to_end(key)
+            while len(self._data) > self.maxsize:
+                self._data.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._data.clear()
+
+
+@dataclass(frozen=True)
+class Query:
+    """A validated distribution query."""
+
+    state: tuple[int, ...]
+    accrued: np.ndarray        # float64 [d]
+    t: int
+    utility: object            # spec as given, or None
+    learner: int | None
+    pair: tuple[int, int]
+    include_probs: bool = False
+
+    @property
+    def acc_key(self) -> tuple[float, ...]:
+        return tuple(round(float(x), 9) + 0.0 for x in self.accrued)
+
+
+class OracleCache:
+    """Exact optima per (task recipe, utility json, state, accrued, t)."""
+
+    def __init__(self, results: int = 4096, oracles: int = 32):
+        self.results = LRU(results)
+        self.oracles = LRU(oracles)
+        self._locks: dict = {}
+        self._guard = threading.Lock()
+
+    def _oracle(self, recipe: tuple, ukey: str) -> tuple[Oracle, threading.Lock]:
+        with self._guard:
+            hit = self.oracles.get((recipe, ukey))
+            if hit is None:
+                task = mocdqn.make_task(**recipe_dict(recipe))   # its own Task: model caches are per thread
+                u = mocdqn.utility(json.loads(ukey), n_objectives=task.n_objectives)
+                hit = (Oracle(task, u), threading.Lock())
+                self.oracles.put((recipe, ukey), hit)
+            return hit
+
+    def optimum(self, task: mocdqn.Task, utility: mocdqn.Utility, state, accrued, t: int) -> mocdqn.oracle.Optimum:
+        recipe = recipe_key(task)
+        ukey = json.dumps(utility.to_json(), sort_keys=True)
+        key = (recipe, ukey, tuple(state), tuple(round(float(x), 9) + 0.0 for x in accrued), int(t))
+        hit = self.results.get(key)
+        if hit is not None:
+            return hit
+        oracle, lock = self._oracle(recipe, ukey)
+        with lock:
+            try:
+                opt = oracle.optimum(tuple(state), list(map(float, accrued)), int(t))
+            except (IndexError, ValueError, ArithmeticError, RuntimeError) as e:
+                raise not_solvable(utility, e) from None
+        if not math.isfinite(opt.value):
+            raise not_solvable(utility, None)
+        self.results.put(key, opt)
+        return opt
+
+
+def not_solvable(utility: mocdqn.Utility, error: Exception | None) -> ApiError:
+    """A utility that is NaN (or infinite) on some reachable return has no exact ESR optimum to show."""
+    why = f" ({type(error).__name__}: {error})" if error is not None else ""
+    return ApiError(422, "utility", f"utility: {utility.spec} is not finite on every reachable return (NaN or "
+                                    f"infinity, e.g. a division by zero or log of a negative number), so the "
+                                    f"exact optimum is undefined{why}; use a utility finite on the support")
+
+
+def uncached_optimum(task, utility, state, accrued, t):
+    """The straightforward alternative (benchmarks): a fresh oracle per query."""
+    try:
+        opt = mocdqn.exact_optimum(task, utility, state=tuple(state), accrued=list(map(float, accrued)), t=int(t))
+    except (IndexError, ValueError, ArithmeticError, RuntimeError) as e:
+        raise not_solvable(utility, e) from None
+    if not math.isfinite(opt.value):
+        raise not_solvable(utility, None)
+    return opt
+
+
+# ------------------------------------------------------------------------------------ validation
+def state_form(task: mocdqn.Task) -> str:
+    if task.name == "toy":
+        return "[s] with s in 0..5 (the toy's states s0..s5)"
+    if task.name == "deep-sea-treasure":
+        return "[row, col] of a reachable sea or treasure cell, e.g. [0, 0]"
+    return f"[row, index] of a tree node, row 0..{task.horizon}, index 0..2**row-1, e.g. [0, 0]"
+
+
+def validate(entry: AgentEntry, state, accrued, t, utility, learner, objectives=None,
+             include_probs: bool = False) -> Query:
+    """Check a query against the agent's task; every refusal names the field and what is allowed."""
+    task = entry.agent.task
+    d = task.n_objectives
+    s = tuple(int(x) for x in state)
+    if s not in set(task.states()):
+        raise ApiError(422, "state", f"state: {list(s)} is not a reachable state of {task.name}; expected "
+                                     f"{state_form(task)} (GET /api/agents/{entry.id}/states lists them)")
+    if accrued is None:
+        acc = np.zeros(d)
+    else:
+        acc = np.asarray(accrued, dtype=float).reshape(-1)
+        if acc.size != d:
+            raise ApiError(422, "accrued", f"accrued: needs {d} values (one per objective: "
+                                           f"{', '.join(task.objective_names)}), got {acc.size}")
+        if not np.all(np.isfinite(acc)):
+            raise ApiError(422, "accrued", "accrued: values must be finite numbers")
+    if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t < task.horizon:
+        raise ApiError(422, "t", f"t: must be a whole number in 0..{task.horizon - 1} (the horizon is {task.horizon}), got {t!r}")
+    if learner is not None and not 0 <= learner < entry.agent.n_learners:
+        raise ApiError(422, "learner", f"learner: must be in 0..{entry.agent.n_learners - 1}, got {learner}")
+    if utility is not None:
+        try:
+            mocdqn.utility(utility, n_objectives=d)
+        except UtilityError as e:
+            raise from_library(e, "utility") from None
+    if d == 1:
+        pair = (0, 0)
+    else:
+        objectives = [0, 1] if objectives is None else list(objectives)
+        if len(objectives) != 2 or objectives[0] == objectives[1] or not all(0 <= o < d for o in objectives):
+            raise ApiError(422, "objectives", f"objectives: two different indices in 0..{d - 1} "
+                                              f"({', '.join(task.objective_names)}), got {objectives}")
+        pair = (int(objectives[0]), int(objectives[1]))
+    return Query(s, acc, int(t), utility, learner, pair, include_probs)
+
+
+# ----------------------------------------------------------------------------------- computation
+def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU | None = None) -> dict:
+    """ESR-greedy rollout from (state, accrued, t) through the exact model (most probable successors),
+    as `mocdqn.greedy_path` does from the start.
+
+    Each step scores the actions as `Agent.return_distribution` does (same float32 network, same
+    translated atoms, same argmax over legal actions) without building the full distribution
+    object: an untrained DST agent can wander the whole 100-step horizon. ``decisions`` memoises
+    the greedy action per (agent, learner, utility, state, accrued, t): rollouts from different
+    states that meet share the rest of their walk.
+    """
+    agent, task = entry.agent, entry.agent.task
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    terminal = terminal_states(task)
+    state, acc = q.state, q.accrued.astype(np.float64)
+    ukey = json.dumps(utility.to_json(), sort_keys=True)
+    steps = []
+    t = q.t
+    while t < task.horizon and state not in terminal:
+        key = decision_key(entry, learner, ukey, state, acc, t)
+        a = decisions.get(key) if decisions is not None else None
+        if a is None:
+            obs = np.asarray(task.observation(state))[None]
+            with torch.inference_mode():
+                x = agent.features(obs, acc[None].astype(np.float32), np.array([t]))
+                p = agent.probs(x, learner=learner)[0]                                         # [A, K]
+                ret = translated_atoms(agent.atoms, torch.as_tensor(acc, dtype=torch.float32)[None],
+                                       torch.tensor([t]), agent.gamma)[0]                      # [K, d]
+                scores = (p @ utility(ret).to(p.dtype)).double().numpy()
+            legal = task.legal_actions(obs)[0]
+            a = int(np.argmax(np.where(legal, scores, -np.inf)))
+            if decisions is not None:
+                decisions.put(key, a)
+        prob, nxt, reward, ended = max(task.transitions(state, a), key=lambda o: o[0])
+        reward = np.asarray(reward, dtype=np.float64)
+        steps.append({"state": list(state), "action": a, "reward": reward.tolist(), "accrued": acc.tolist(), "t": t})
+        acc = acc + gamma ** t * reward
+        state = nxt
+        t += 1
+        if ended:
+            break
+    value = _finite(utility(torch.as_tensor(acc, dtype=torch.float64)))
+    return {"steps": steps, "return": acc.tolist(), "utility": value}
+
+
+def decision_key(entry: AgentEntry, learner: int, ukey: str, state, acc, t: int) -> tuple:
+    return (entry.token, learner, ukey, tuple(state), tuple(round(float(x), 9) + 0.0 for x in acc), int(t))
+
+
+def prefetch_decisions(entry: AgentEntry, utility: mocdqn.Utility, learner: int, starts, decisions: LRU,
+                       batch: int = 256) -> int:
+    """Greedy decisions of whole rollouts from many ``starts [(state, accrued, t)]`` at once, in lockstep.
+
+    Every step evaluates the network once for all walks still going (in chunks of ``batch`` rows)
+    instead of once per walk and step, and stores each decision in ``decisions``: the rollouts of
+    the states the front end lists then cost dictionary look-ups. Returns the number of network rows.
+    """
+    agent, task = entry.agent, entry.agent.task
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    terminal = terminal_states(task)
+    ukey = json.dumps(utility.to_json(), sort_keys=True)
+    walks = {}
+    for state, acc, t in starts:
+        acc = np.asarray(acc, dtype=np.float64)
+        walks.setdefault(decision_key(entry, learner, ukey, state, acc, t), (tuple(state), acc, int(t)))
+    rows = 0
+    while walks:
+        walks = {k: w for k, w in walks.items() if w[2] < task.horizon and w[0] not in terminal}
+        need = [(k, w) for k, w in walks.items() if decisions.get(k) is None]
+        for lo in range(0, len(need), batch):
+            chunk = need[lo:lo + batch]
+            obs = np.stack([np.asarray(task.observation(w[0])) for _, w in chunk])
+            acc = np.stack([w[1] for _, w in chunk])
+            ts = np.array([w[2] for _, w in chunk])
+            with torch.inference_mode():
+                p = agent.probs(agent.features(obs, acc.astype(np.float32), ts), learner=learner)     # [B, A, K]
+                ret = translated_atoms(agent.atoms, torch.as_tensor(acc, dtype=torch.float32), torch.as_tensor(ts),
+                                       agent.gamma)                                                  # [B, K, d]
+                scores = torch.einsum("bak,bk->ba", p, utility(ret).to(p.dtype)).double().numpy()
+            legal = task.legal_actions(obs)
+            for (k, _), a in zip(chunk, np.argmax(np.where(legal, scores, -np.inf), axis=1)):
+                decisions.put(k, int(a))
+            rows += len(chunk)
+        following = {}
+        for k, (state, acc, t) in walks.items():
+            a = decisions.get(k)
+            prob, nxt, reward, ended = max(task.transitions(state, a), key=lambda o: o[0])
+            if ended:
+                continue
+            acc2 = acc + gamma ** t * np.asarray(reward, dtype=np.float64)
+            following.setdefault(decision_key(entry, learner, ukey, nxt, acc2, t + 1), (nxt, acc2, t + 1))
+        walks = following
+    return rows
+
+
+def optimum_json(opt, q: Query, utility: mocdqn.Utility) -> dict:
+    if opt is None:   # a terminal state: nothing left to decide
+        value = _finite(utility(torch.as_tensor(q.accrued, dtype=torch.float64)))
+        return {"value": value, "first_action": None, "trajectory": {"states": [], "actions": []},
+                "final_return": q.accrued.tolist(), "worst": value}
+    return {"value": _finite(opt.value), "first_action": int(opt.first_action),
+            "trajectory": {"states": [list(s.state) for s in opt.trajectory], "actions": [s.action for s in opt.trajectory],
+                           "rewards": [list(s.reward) for s in opt.trajectory]},
+            "final_return": list(opt.final_return), "worst": _finite(opt.worst)}
+
+
+class DistributionService:
+    def __init__(self):
+        self.oracles = OracleCache()
+        self.rollouts = LRU(4096)
+        self.decisions = LRU(200_000)
+        self.prefetched = LRU(1024)
+        self.caching = True     # False: the straightforward path (fresh oracle and rollout per query), for benchmarks
+
+    def learned(self, entry: AgentEntry, q: Query) -> mocdqn.ReturnDistribution:
+        agent = entry.agent
+        obs = np.asarray(agent.task.observation(q.state))
+        with entry.lock, torch.inference_mode():
+            return agent.return_distribution(obs, q.accrued, q.t, utility=q.utility, learner=q.learner)
+
+    def compute(self, entry: AgentEntry, q: Query, *, cached: bool = True) -> dict:
+        cached = cached and self.caching
+        agent = entry.agent
+        task = agent.task
+        dist = self.learned(entry, q)
+        u, idx = dist.utility, dist.learner
+        support = agent.support
+        i, j = q.pair
+        if i == j:
+            joints = support.marginal(dist.probs, [i])[:, :, None]
+        else:
+            joints = support.marginal(dist.probs, [i, j])                       # [A, n_i, n_j]
+        marginals = [support.marginal(dist.probs, [k]) for k in range(task.n_objectives)]  # each [A, n_k]
+        # probabilities to 1e-10: far below what a float32 network resolves, and half the JSON
+        joints = np.round(joints, PROB_DECIMALS)
+        marginals = [np.round(m, PROB_DECIMALS) for m in marginals]
+        actions = []
+        for a in range(dist.probs.shape[0]):
+            row = {"action": a, "name": task.action_names[a], "legal": bool(dist.legal[a]),
+                   "expected_return": dist.expected_return[a].tolist(),
+                   "expected_utility": _finite(dist.expected_utility[a]),
+                   "joint": joints[a].tolist(), "marginals": [m[a].tolist() for m in marginals]}
+            if q.include_probs:
+                row["probs"] = np.round(dist.probs[a], PROB_DECIMALS).tolist()
+            actions.append(row)
+        terminal = q.state in terminal_states(task)
+        ukey = json.dumps(u.to_json(), sort_keys=True)
+        rkey = (entry.token, idx, ukey, q.state, q.acc_key, q.t)
+        roll = self.rollouts.get(rkey) if cached else None
+        if roll is None and cached and self.prefetched.get((entry.token, idx, ukey)) is None:
+            # first use of this (agent, learner, utility): walk from every listed state at once
+            starts = [(tuple(r["state"]), r["accrued"], r["t"]) for r in states_listing(entry)["states"]
+                      if not r["terminal"]] + [(q.state, q.accrued, q.t)]
+            with entry.lock:
+                prefetch_decisions(entry, u, idx, starts, self.decisions)
+            # and solve the oracle from the start: its memo then holds every (state, accrued, t) that
+            # the listing reaches from the start, so later first visits only trace an optimum
+            self.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
+            self.prefetched.put((entry.token, idx, ukey), True)
+        if roll is None:
+            with entry.lock, torch.inference_mode():
+                roll = rollout(entry, q, u, idx, self.decisions if cached else None)
+            self.rollouts.put(rkey, roll)
+        if terminal:
+            opt = None
+        elif cached:
+            opt = self.oracles.optimum(task, u, q.state, q.accrued, q.t)
+        else:
+            opt = uncached_optimum(mocdqn.make_task(**task.to_json()), u, q.state, q.accrued, q.t)
+        return {
+            "agent": entry.id, "learner": idx, "learner_utility": dist.learner_utility.to_json(),
+            "utility": u.to_json(), "utility_spec": u.spec, "answered_by": dist.answered_by,
+            "state": list(q.state), "accrued": q.accrued.tolist(), "t": q.t,
+            "objective_names": list(task.objective_names), "action_names": list(task.action_names),
+            "support": support.to_json(), "pair": [i, j],
+            "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
+            "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
+            "optimum": optimum_json(opt, q, u), "terminal": terminal,
+        }
+
+
+def _finite(x) -> float | None:
+    """JSON has no NaN or infinity (a user expression may produce them): those become null."""
+    x = float(x)
+    return x if math.isfinite(x) else None

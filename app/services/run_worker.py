@@ -1,0 +1,63 @@
+"""The training process of a dashboard run (started with the multiprocessing "spawn" context).
+
+Imports only mocdqn, so that a child starts fast; it talks to the server through a Queue of
+``(kind, payload)`` messages: ``progress``, ``eval``, ``done`` or ``error``.
+"""
+from __future__ import annotations
+
+import traceback
+
+
+def evaluation_row(step: int, evals) -> dict:
+    import math
+
+    rows = []
+    for e in evals:
+        frac = e.fraction_greedy
+        rows.append({"learner": e.learner, "utility": e.utility, "esr": float(e.greedy.esr),
+                     "optimum": float(e.optimum), "fraction": float(frac) if math.isfinite(frac) else None})
+    return {"steps": int(step), "learners": rows}
+
+
+def main(spec: dict, out: str, stop, queue) -> None:
+    """Train ``spec`` (validated by the server) into ``out``; ``stop`` is a multiprocessing Event."""
+    import faulthandler
+    import signal
+
+    if hasattr(signal, "SIGUSR1"):   # `kill -USR1 <pid>` writes where a stuck worker is to <out>/worker-stack.txt
+        from pathlib import Path
+
+        Path(out).mkdir(parents=True, exist_ok=True)
+        stack_file = open(Path(out) / "worker-stack.txt", "w")  # noqa: SIM115 - open for the process's life
+        faulthandler.register(signal.SIGUSR1, file=stack_file, all_threads=True)
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+        import mocdqn
+        from mocdqn.support import Support
+        from mocdqn.training import train_run
+
+        task = mocdqn.make_task(spec["env"], objectives=spec.get("objectives"), map=spec.get("map"))
+        utilities = [mocdqn.utility(u, n_objectives=task.n_objectives) for u in spec["utilities"]]
+        config = mocdqn.default_config(task.name, **spec.get("config", {}))
+        support = Support(**spec["support"]) if spec.get("support") else None
+        total = int(spec["steps"])
+        every = max(1, total // 100)
+        count = {"n": 0}
+
+        def should_stop() -> bool:
+            count["n"] += 1
+            if count["n"] % every == 0 or count["n"] == total:
+                queue.put(("progress", {"steps_done": count["n"], "steps_total": total}))
+            return stop.is_set()
+
+        def on_eval(step: int, evals) -> None:
+            queue.put(("eval", evaluation_row(step, evals)))
+
+        result = train_run(task, utilities, steps=total, seed=int(spec.get("seed", 0)), config=config,
+                           support=support, out=out, algorithm=spec.get("algorithm"),
+                           should_stop=should_stop, on_eval=on_eval)
+        queue.put(("done", {"interrupted": bool(result.interrupted), "steps": int(result.agent.steps)}))
+    except BaseException as e:  # the server must learn why; the process ends anyway
+        queue.put(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"))

@@ -1,0 +1,272 @@
+"""Training runs started from the dashboard: one worker process each, watched by one thread each.
+
+The server process never trains: a run is validated here (before anything is allocated), then
+`run_worker.main` trains in a "spawn" child with one torch thread, reporting through a Queue.
+A child that dies without saying "done" (e.g. SIGKILL) marks its run failed with the reason.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import multiprocessing as mp
+import os
+import queue as _queue
+import signal
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mocdqn
+from mocdqn.support import MAX_ATOMS
+from mocdqn.utilities import UtilityError, expand_family
+
+from ..errors import ApiError, from_library
+from . import run_worker
+from .registry import Registry
+
+ACTIVE = ("queued", "running")
+CANCEL_GRACE_S = 20.0   # a cancelled worker saves and exits within this, or is terminated
+
+
+@dataclass
+class Run:
+    id: str
+    spec: dict
+    out: Path
+    steps_total: int
+    created: str
+    status: str = "queued"
+    steps_done: int = 0
+    evaluations: list = field(default_factory=list)
+    agent_id: str | None = None
+    error: str | None = None
+    events: list = field(default_factory=list)        # [(kind, payload)], replayed to every SSE client
+    process: object = None
+    stop: object = None
+    cancel_requested: bool = False
+    cancelled_at: float = 0.0
+    cond: threading.Condition = field(default_factory=threading.Condition)
+
+    def info(self) -> dict:
+        return {"id": self.id, "status": self.status, "steps_done": self.steps_done, "steps_total": self.steps_total,
+                "evaluations": list(self.evaluations), "agent_id": self.agent_id, "error": self.error,
+                "created": self.created}
+
+    @property
+    def finished(self) -> bool:
+        return self.status not in ACTIVE
+
+    @property
+    def pid(self) -> int | None:
+        return getattr(self.process, "pid", None)
+
+
+def build_spec(req: dict, max_steps: int) -> dict:
+    """Validate a POST /api/runs body into the worker's spec; raises ApiError naming the field."""
+    steps = req["steps"]
+    if steps > max_steps:
+        raise ApiError(422, "steps", f"steps: at most {max_steps:,} environment steps per run (max_steps), got {steps:,}")
+    try:
+        task = mocdqn.make_task(req["env"], objectives=req.get("objectives"), map=req.get("map"))
+    except mocdqn.TaskError as e:
+        raise from_library(e) from None
+    d = task.n_objectives
+    specs = []
+    if req.get("utility") is not None:
+        try:
+            specs.append(("utility", mocdqn.utility(req["utility"], n_objectives=d)))
+        except UtilityError as e:
+            raise from_library(e, "utility") from None
+    for k, u in enumerate(req.get("utilities") or []):
+        try:
+            specs.append((f"utilities.{k}", mocdqn.utility(u, n_objectives=d)))
+        except UtilityError as e:
+            raise from_library(e, f"utilities.{k}") from None
+    if req.get("family"):
+        try:
+            specs.extend(("family", u) for u in expand_family(req["family"], n_objectives=d))
+        except UtilityError as e:
+            raise from_library(e, "family") from None
+    utilities = [u for _, u in specs]
+    if not utilities:
+        raise ApiError(422, "utility", "utility: give a utility, utilities [...] or a family, e.g. 'product'")
+    if len(set(utilities)) != len(utilities):
+        raise ApiError(422, "utilities", "utilities: the same utility is given twice; every learner needs its own")
+    algo = req.get("algo") or ("distributed" if len(utilities) > 1 else "mo-cdqn")
+    if algo == "mo-cdqn" and len(utilities) != 1:
+        raise ApiError(422, "algo", f"algo: mo-cdqn trains one utility, got {len(utilities)}; use 'distributed'")
+    base = task.default_support()
+    n_atoms = req.get("n_atoms") or base["n_atoms"]
+    if len(n_atoms) != d:
+        raise ApiError(422, "n_atoms", f"n_atoms: needs {d} values (one per objective), got {len(n_atoms)}")
+    if any(n < 2 for n in n_atoms):
+        raise ApiError(422, "n_atoms", f"n_atoms: every objective needs >= 2 atoms, got {n_atoms}")
+    total = math.prod(n_atoms)      # checked before anything is allocated
+    if total > MAX_ATOMS:
+        raise ApiError(422, "n_atoms", f"n_atoms: the joint grid would have {total:,} atoms; allowed at most {MAX_ATOMS:,} "
+                                       "(the product over objectives)")
+    support = {"v_min": req.get("v_min") or base["v_min"], "v_max": req.get("v_max") or base["v_max"], "n_atoms": n_atoms}
+    try:
+        mocdqn.Support(**support, n_objectives=d)
+    except mocdqn.SupportError as e:
+        raise from_library(e) from None
+    config = {}
+    if steps < mocdqn.default_config(task.name).learning_starts * 2:
+        # a short demo run still learns something and reports more than once
+        config["learning_starts"] = max(1, steps // 5)
+    cfg = mocdqn.default_config(task.name, **config)
+    if cfg.eval_every > steps:
+        config["eval_every"] = max(1, steps // 2)
+    return {"env": task.name, "objectives": list(task.objectives), "map": task.map, "steps": int(steps),
+            "seed": int(req.get("seed") or 0), "utilities": [u.to_json() for u in utilities],
+            "algorithm": "mo-cdqn" if algo == "mo-cdqn" else "distributed-mo-cdqn", "support": support,
+            "config": config}
+
+
+class RunManager:
+    def __init__(self, registry: Registry, checkpoints_dir: Path, max_concurrent: int, max_steps: int):
+        self.registry = registry
+        self.root = Path(checkpoints_dir) / "dashboard-runs"
+        self.max_concurrent = max_concurrent
+        self.max_steps = max_steps
+        self._runs: dict[str, Run] = {}
+        self._lock = threading.Lock()
+        self._ctx = mp.get_context("spawn")
+
+    # ------------------------------------------------------------------ queries
+    def list(self) -> list[Run]:
+        with self._lock:
+            return list(self._runs.values())
+
+    def get(self, run_id: str) -> Run:
+        with self._lock:
+            run = self._runs.get(run_id)
+        if run is None:
+            raise ApiError(404, "run", f"run: unknown run {run_id!r}")
+        return run
+
+    # ------------------------------------------------------------------ control
+    def start(self, req: dict) -> Run:
+        spec = build_spec(req, self.max_steps)
+        with self._lock:
+            active = sum(1 for r in self._runs.values() if not r.finished)
+            if active >= self.max_concurrent:
+                raise ApiError(429, "runs", f"runs: at most {self.max_concurrent} runs may train at once "
+                                            f"(max_concurrent_runs); {active} are running: wait or cancel one")
+            run_id = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:6]
+            run = Run(run_id, spec, self.root / run_id, spec["steps"],
+                      _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+            self._runs[run_id] = run
+        run.out.mkdir(parents=True, exist_ok=True)
+        run.stop = self._ctx.Event()
+        q = self._ctx.Queue()
+        run.process = self._ctx.Process(target=run_worker.main, args=(spec, str(run.out), run.stop, q),
+                                        name=f"mocdqn-run-{run_id}", daemon=True)
+        try:
+            run.process.start()
+        except OSError as e:        # no memory or processes left: say so, do not leave a "running" ghost
+            self._set(run, ("done", {}), status="failed", error=f"run: could not start a training process ({e})")
+            run.events[-1] = ("done", run.info())
+            raise ApiError(503, "runs", f"runs: could not start a training process ({e})") from None
+        self._set(run, status="running")
+        threading.Thread(target=self._watch, args=(run, q), name=f"watch-{run_id}", daemon=True).start()
+        return run
+
+    def cancel_or_delete(self, run_id: str) -> Run:
+        run = self.get(run_id)
+        if not run.finished:
+            run.cancel_requested = True
+            run.cancelled_at = time.monotonic()
+            run.stop.set()
+            self._set(run, status="cancelled")
+            return run
+        with self._lock:
+            self._runs.pop(run_id, None)
+        return run
+
+    def shutdown(self, timeout: float = 5.0) -> None:
+        for run in self.list():
+            if run.stop is not None and not run.finished:
+                run.cancel_requested = True
+                run.stop.set()
+        for run in self.list():
+            p = run.process
+            if p is not None and p.is_alive():
+                p.join(timeout)
+                if p.is_alive():
+                    p.terminate()
+                    p.join(1.0)
+
+    # ------------------------------------------------------------------ watching
+    def _set(self, run: Run, event: tuple | None = None, **changes) -> None:
+        with run.cond:
+            for k, v in changes.items():
+                if k == "status" and run.status == "cancelled" and v == "running":
+                    continue
+                setattr(run, k, v)
+            if event is not None:
+                run.events.append(event)
+            run.cond.notify_all()
+
+    def _watch(self, run: Run, q) -> None:
+        proc = run.process
+        outcome = None
+        while outcome is None:
+            if run.cancel_requested and run.cancelled_at and time.monotonic() - run.cancelled_at > CANCEL_GRACE_S \
+                    and proc.is_alive():
+                if hasattr(signal, "SIGUSR1"):
+                    os.kill(proc.pid, signal.SIGUSR1)     # leave its stack in worker-stack.txt
+                    time.sleep(0.5)
+                proc.terminate()      # it had its chance to save a checkpoint and leave
+            try:
+                kind, payload = q.get(timeout=0.25)
+            except _queue.Empty:
+                if not proc.is_alive():
+                    # drain what it managed to send before dying
+                    try:
+                        kind, payload = q.get(timeout=0.5)
+                    except _queue.Empty:
+                        outcome = ("died", _death_reason(proc.exitcode))
+                        break
+                else:
+                    continue
+            if kind == "progress":
+                self._set(run, ("progress", payload), steps_done=payload["steps_done"])
+            elif kind == "eval":
+                with run.cond:
+                    run.evaluations.append(payload)
+                self._set(run, ("eval", payload))
+            else:
+                outcome = (kind, payload)
+        proc.join(5.0)
+        if proc.is_alive():           # said "done" but does not exit: do not leave it behind
+            proc.terminate()
+            proc.join(2.0)
+        kind, payload = outcome
+        if kind == "done":
+            if run.cancel_requested:
+                self._set(run, status="cancelled", steps_done=payload["steps"])
+            else:
+                try:
+                    entry = self.registry.register_directory(f"run-{run.id}", run.out, "run",
+                                                             f"dashboard-runs/{run.id}")
+                    self._set(run, status="finished", steps_done=payload["steps"], agent_id=entry.id)
+                except Exception as e:  # noqa: BLE001 - whatever went wrong, say it in the run
+                    self._set(run, status="failed", error=f"run: finished, but its checkpoint did not load: {e}")
+        elif kind == "error":
+            self._set(run, status="failed" if not run.cancel_requested else "cancelled", error=f"run: training failed: {payload}")
+        else:
+            self._set(run, status="failed" if not run.cancel_requested else "cancelled", error=payload)
+        self._set(run, ("done", run.info()))
+
+
+def _death_reason(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"run: the training process was killed ({name}, exit code {code})"
+    return f"run: the training process exited with code {code} before finishing"

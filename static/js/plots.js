@@ -1,0 +1,473 @@
+// Pure plotly figure builders: response in, {data, layout} out. No DOM, no fetch, no Plotly calls.
+// Heatmaps follow the paper's Figure 2: rows (Y) are returns on the pair's first objective, columns (X)
+// on its second; a cell's colour is the probability of that joint return.
+
+export const ACTION_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"];
+const FONT = { family: "Inter, 'Segoe UI', Helvetica, Arial, sans-serif", size: 12, color: "#1d2433" };
+const HEAT_SCALE = "Viridis";
+const GREY_SCALE = [
+  [0, "#f2f3f5"],
+  [1, "#8a8f98"],
+];
+
+/** A number for a title or tooltip: at most 4 significant digits, no trailing zeros. */
+export function fmt(x, digits = 4) {
+  if (x === null || x === undefined || Number.isNaN(x)) return "–";
+  if (!Number.isFinite(x)) return String(x);
+  if (x !== 0 && Math.abs(x) < 1e-3) return x.toExponential(2);
+  return String(Number(x.toPrecision(digits)));
+}
+
+export const fmtVector = (v) => "(" + (v || []).map((x) => fmt(x, 3)).join(", ") + ")";
+
+/** Atom values of every objective: support {v_min, v_max, n_atoms} -> [[values] per objective]. */
+export function atomValues(support) {
+  return support.n_atoms.map((n, k) => {
+    const lo = support.v_min[k];
+    const hi = support.v_max[k];
+    return Array.from({ length: n }, (_, m) => (n === 1 ? lo : lo + ((hi - lo) * m) / (n - 1)));
+  });
+}
+
+function baseLayout(extra = {}) {
+  return {
+    font: FONT,
+    paper_bgcolor: "#ffffff",
+    plot_bgcolor: "#ffffff",
+    margin: { l: 64, r: 24, t: 48, b: 52 },
+    ...extra,
+  };
+}
+
+/** Largest joint probability over all legal actions: one colour scale for the whole figure. */
+export function jointMax(actions) {
+  let best = 0;
+  for (const action of actions) {
+    if (action.legal === false) continue;
+    for (const row of action.joint) for (const p of row) if (p > best) best = p;
+  }
+  return best > 0 ? best : 1;
+}
+
+/**
+ * Index ranges [[i0, i1], [j0, j1]] holding all mass above `threshold` * max (over every action), padded by
+ * `pad` atoms, so that a 25 x 51 DST grid with mass on a few cells is shown where the mass is.
+ */
+export function massBox(actions, threshold = 1e-3, pad = 1) {
+  const peak = jointMax(actions);
+  let [i0, i1, j0, j1] = [Infinity, -Infinity, Infinity, -Infinity];
+  let nRows = 0;
+  let nCols = 0;
+  for (const action of actions) {
+    nRows = action.joint.length;
+    action.joint.forEach((row, i) => {
+      nCols = row.length;
+      row.forEach((p, j) => {
+        if (p > threshold * peak) {
+          i0 = Math.min(i0, i);
+          i1 = Math.max(i1, i);
+          j0 = Math.min(j0, j);
+          j1 = Math.max(j1, j);
+        }
+      });
+    });
+  }
+  if (!Number.isFinite(i0)) return [[0, nRows - 1], [0, nCols - 1]];
+  return [
+    [Math.max(0, i0 - pad), Math.min(nRows - 1, i1 + pad)],
+    [Math.max(0, j0 - pad), Math.min(nCols - 1, j1 + pad)],
+  ];
+}
+
+function axisRange(values, [lo, hi]) {
+  const step = values.length > 1 ? values[1] - values[0] : 1;
+  return [values[lo] - step / 2, values[hi] + step / 2];
+}
+
+function actionTitle(dist, a) {
+  const action = dist.actions[a];
+  const greedy = dist.greedy_action === a;
+  if (action.legal === false) return `${action.name} (illegal)`;
+  return `${action.name}${greedy ? " ★ greedy" : ""}  ·  E[u] = ${fmt(action.expected_utility)}`;
+}
+
+function heatmapTrace(dist, a, { zmax, showScale, coloraxis = null, xaxis = "x", yaxis = "y" }) {
+  const action = dist.actions[a];
+  const [i, j] = dist.pair;
+  const names = dist.objective_names;
+  const legal = action.legal !== false;
+  const trace = {
+    type: "heatmap",
+    x: dist.axes[1],
+    y: dist.axes[0],
+    z: action.joint,
+    xaxis,
+    yaxis,
+    hovertemplate: `${names[j]} = %{x}<br>${names[i]} = %{y}<br>P = %{z:.4f}<extra>${action.name}</extra>`,
+    xgap: 0.5,
+    ygap: 0.5,
+  };
+  if (coloraxis) trace.coloraxis = coloraxis;
+  else {
+    trace.colorscale = legal ? HEAT_SCALE : GREY_SCALE;
+    trace.zmin = 0;
+    trace.zmax = zmax;
+    trace.showscale = showScale;
+    trace.colorbar = { title: { text: "P", side: "right" }, thickness: 12, len: 0.9 };
+  }
+  if (!legal) trace.opacity = 0.35;
+  return trace;
+}
+
+function expectedMarker(dist, a, xaxis = "x", yaxis = "y") {
+  const action = dist.actions[a];
+  const [i, j] = dist.pair;
+  const er = action.expected_return;
+  if (!er || action.legal === false) return null;
+  return {
+    type: "scatter",
+    mode: "markers",
+    x: [er[j]],
+    y: [er[i]],
+    xaxis,
+    yaxis,
+    marker: { symbol: "x-thin", size: 11, line: { width: 2, color: "#ffffff" } },
+    hovertemplate: `E[Z] = ${fmtVector(er)}<extra>${action.name}</extra>`,
+    showlegend: false,
+  };
+}
+
+/**
+ * One action's joint return distribution over the chosen pair, as in Figure 2.
+ * options: zmax (shared colour scale), box (massBox ranges; null shows the whole support), showScale.
+ */
+export function heatmapFigure(dist, a, { zmax = null, box = null, showScale = true, subtitle = "" } = {}) {
+  const [i, j] = dist.pair;
+  const names = dist.objective_names;
+  const data = [heatmapTrace(dist, a, { zmax: zmax ?? jointMax(dist.actions), showScale })];
+  const marker = expectedMarker(dist, a);
+  if (marker) data.push(marker);
+  const legal = dist.actions[a].legal !== false;
+  const layout = baseLayout({
+    title: { text: actionTitle(dist, a) + (subtitle ? `<br><sup>${subtitle}</sup>` : ""), x: 0.02, font: { size: 14 } },
+    xaxis: { title: { text: `return on ${names[j]}` }, range: box ? axisRange(dist.axes[1], box[1]) : undefined, zeroline: false },
+    yaxis: { title: { text: `return on ${names[i]}` }, range: box ? axisRange(dist.axes[0], box[0]) : undefined, zeroline: false },
+    showlegend: false,
+    height: 340,
+  });
+  if (!legal) {
+    layout.annotations = [
+      { text: "illegal in this state", xref: "paper", yref: "paper", x: 0.5, y: 0.5, showarrow: false, font: { size: 16, color: "#6b7280" } },
+    ];
+  }
+  return { data, layout };
+}
+
+/** Marginal distribution of every objective, one subplot per objective, one bar series per action. */
+export function marginalsFigure(dist) {
+  const values = atomValues(dist.support);
+  const d = values.length;
+  const data = [];
+  dist.actions.forEach((action, a) => {
+    if (action.legal === false) return;
+    action.marginals.forEach((probs, k) => {
+      data.push({
+        type: "bar",
+        x: values[k],
+        y: probs,
+        name: action.name,
+        legendgroup: action.name,
+        showlegend: k === 0,
+        marker: { color: ACTION_COLOURS[a % ACTION_COLOURS.length] },
+        xaxis: k === 0 ? "x" : `x${k + 1}`,
+        yaxis: k === 0 ? "y" : `y${k + 1}`,
+        hovertemplate: `${dist.objective_names[k]} = %{x}<br>P = %{y:.4f}<extra>${action.name}</extra>`,
+      });
+    });
+  });
+  const layout = baseLayout({
+    title: { text: "Marginal return distributions", x: 0.02, font: { size: 14 } },
+    grid: { rows: 1, columns: d, pattern: "independent", xgap: 0.12 },
+    barmode: "group",
+    bargap: 0.15,
+    height: 300,
+    legend: { orientation: "h", x: 1, xanchor: "right", y: 1.12, yanchor: "bottom" },
+    margin: { l: 56, r: 16, t: 64, b: 52 },
+  });
+  for (let k = 0; k < d; k++) {
+    const suffix = k === 0 ? "" : String(k + 1);
+    layout[`xaxis${suffix}`] = { title: { text: dist.objective_names[k] } };
+    layout[`yaxis${suffix}`] = { title: { text: k === 0 ? "P" : "" }, rangemode: "tozero" };
+  }
+  return { data, layout };
+}
+
+/**
+ * Figure-2-style composite: one heatmap per action in one figure, one shared colour bar, each subplot
+ * titled with its action's name and E[u]. Sized for print.
+ */
+export function compositeFigure(dist, { box = null, title = "", maxColumns = 4 } = {}) {
+  const n = dist.actions.length;
+  const columns = Math.min(n, maxColumns);
+  const rows = Math.ceil(n / columns);
+  const [i, j] = dist.pair;
+  const names = dist.objective_names;
+  const zmax = jointMax(dist.actions);
+  const data = [];
+  const annotations = [];
+  const layout = baseLayout({
+    title: { text: title, x: 0.01, font: { size: 15 } },
+    grid: { rows, columns, pattern: "independent", xgap: 0.14, ygap: 0.3 },
+    coloraxis: { colorscale: HEAT_SCALE, cmin: 0, cmax: zmax, colorbar: { title: { text: "P" }, thickness: 14 } },
+    showlegend: false,
+    width: 300 * columns + 120,
+    height: 300 * rows + 90,
+    margin: { l: 64, r: 24, t: title ? 90 : 60, b: 56 },
+  });
+  dist.actions.forEach((action, a) => {
+    const suffix = a === 0 ? "" : String(a + 1);
+    const xaxis = `x${suffix}`;
+    const yaxis = `y${suffix}`;
+    data.push(heatmapTrace(dist, a, { coloraxis: "coloraxis", xaxis, yaxis }));
+    const marker = expectedMarker(dist, a, xaxis, yaxis);
+    if (marker) data.push(marker);
+    layout[`xaxis${suffix}`] = { title: { text: names[j] }, range: box ? axisRange(dist.axes[1], box[1]) : undefined };
+    // Y titles on the first column only: in a narrow grid they would run into the subplot to their left.
+    layout[`yaxis${suffix}`] = { title: { text: a % columns === 0 ? names[i] : "" }, range: box ? axisRange(dist.axes[0], box[0]) : undefined };
+    annotations.push({
+      text: `<b>${actionTitle(dist, a)}</b>`,
+      xref: `${xaxis} domain`,
+      yref: `${yaxis} domain`,
+      x: 0.5,
+      y: 1.02,
+      xanchor: "center",
+      yanchor: "bottom",
+      showarrow: false,
+      font: { size: 12 },
+    });
+  });
+  layout.annotations = annotations;
+  return { data, layout };
+}
+
+/** Live learning curve: ESR as a fraction of the exact optimum, one line per learner. */
+export function learningCurveFigure(evaluations, { stepsTotal = null } = {}) {
+  const byLearner = new Map();
+  for (const row of evaluations) {
+    for (const learner of row.learners || []) {
+      if (!byLearner.has(learner.learner)) byLearner.set(learner.learner, { x: [], y: [], name: learner.utility });
+      const series = byLearner.get(learner.learner);
+      series.x.push(row.steps);
+      series.y.push(learner.fraction);
+    }
+  }
+  const data = [...byLearner.entries()].map(([index, s]) => ({
+    type: "scatter",
+    mode: "lines+markers",
+    x: s.x,
+    y: s.y,
+    name: `#${index} ${typeof s.name === "string" ? s.name : JSON.stringify(s.name)}`,
+    line: { color: ACTION_COLOURS[index % ACTION_COLOURS.length], width: 2 },
+    marker: { size: 5 },
+  }));
+  const layout = baseLayout({
+    title: { text: "Learning curve: greedy ESR / exact optimum", x: 0.02, font: { size: 14 } },
+    xaxis: { title: { text: "environment steps" }, range: stepsTotal ? [0, stepsTotal] : undefined },
+    yaxis: { title: { text: "fraction of optimum" } },
+    shapes: [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: 1, y1: 1, line: { dash: "dot", color: "#9aa1ad" } }],
+    height: 300,
+    legend: { orientation: "h", y: -0.25 },
+  });
+  return { data, layout };
+}
+
+/** Expected utility per action through the training snapshots, with the shown snapshot marked. */
+export function timelineFigure(timeline, actionNames, current) {
+  const data = actionNames.map((name, a) => ({
+    type: "scatter",
+    mode: "lines+markers",
+    name,
+    x: timeline.snapshots.map((s) => s.steps),
+    y: timeline.snapshots.map((s) => s.actions[a]?.expected_utility ?? null),
+    line: { color: ACTION_COLOURS[a % ACTION_COLOURS.length] },
+    marker: { size: 4 },
+  }));
+  const steps = timeline.snapshots[current]?.steps;
+  const layout = baseLayout({
+    title: { text: "E[u] per action through training", x: 0.02, font: { size: 14 } },
+    xaxis: { title: { text: "environment steps" } },
+    yaxis: { title: { text: "E[u]" } },
+    shapes: steps === undefined ? [] : [{ type: "line", x0: steps, x1: steps, yref: "paper", y0: 0, y1: 1, line: { color: "#d62728", dash: "dash" } }],
+    height: 260,
+    legend: { orientation: "h", y: -0.3 },
+  });
+  return { data, layout };
+}
+
+/**
+ * A timeline snapshot rendered through the same heatmap builders: a distribution-shaped object whose
+ * actions carry the snapshot's joints (marginals are not part of a snapshot).
+ */
+export function distributionFromSnapshot(dist, timeline, index) {
+  const snapshot = timeline.snapshots[index];
+  return {
+    ...dist,
+    pair: timeline.pair,
+    axes: timeline.axes,
+    greedy_action: snapshot.greedy_action,
+    actions: dist.actions.map((action, a) => ({
+      ...action,
+      joint: snapshot.actions[a].joint,
+      expected_return: snapshot.actions[a].expected_return,
+      expected_utility: snapshot.actions[a].expected_utility,
+    })),
+  };
+}
+
+/**
+ * Plotly 3-D fallback when WebGL is missing for viser: 3 objectives -> atoms as points sized and coloured
+ * by probability (needs `probs`, atoms in C order over the support); 2 objectives -> probability surface.
+ */
+export function view3dFigure(dist, a) {
+  const action = dist.actions[a];
+  const names = dist.objective_names;
+  const title = { text: `3-D view: ${action.name}`, x: 0.02, font: { size: 14 } };
+  if (names.length >= 3 && action.probs) {
+    const values = atomValues(dist.support);
+    const n = dist.support.n_atoms;
+    const points = { x: [], y: [], z: [], p: [] };
+    const peak = Math.max(...action.probs);
+    action.probs.forEach((p, k) => {
+      if (p <= 1e-4 * peak) return;
+      const index = atomIndex(k, n); // C order: the last objective varies fastest
+      points.x.push(values[0][index[0]]);
+      points.y.push(values[1][index[1]]);
+      points.z.push(values[2][index[2]]);
+      points.p.push(p);
+    });
+    return {
+      data: [
+        {
+          type: "scatter3d",
+          mode: "markers",
+          x: points.x,
+          y: points.y,
+          z: points.z,
+          marker: {
+            size: points.p.map((p) => 3 + 18 * Math.sqrt(p / peak)),
+            color: points.p,
+            colorscale: HEAT_SCALE,
+            colorbar: { title: { text: "P" } },
+            opacity: 0.85,
+          },
+          hovertemplate: `${names[0]} %{x}<br>${names[1]} %{y}<br>${names[2]} %{z}<br>P %{marker.color:.4f}<extra></extra>`,
+        },
+      ],
+      layout: baseLayout({
+        title,
+        height: 420,
+        scene: { xaxis: { title: { text: names[0] } }, yaxis: { title: { text: names[1] } }, zaxis: { title: { text: names[2] } } },
+      }),
+    };
+  }
+  const [i, j] = dist.pair;
+  return {
+    data: [
+      {
+        type: "surface",
+        x: dist.axes[1],
+        y: dist.axes[0],
+        z: action.joint,
+        colorscale: HEAT_SCALE,
+        colorbar: { title: { text: "P" } },
+      },
+    ],
+    layout: baseLayout({
+      title,
+      height: 420,
+      scene: { xaxis: { title: { text: names[j] } }, yaxis: { title: { text: names[i] } }, zaxis: { title: { text: "P" } } },
+    }),
+  };
+}
+
+/** Index tuple of atom `k` of a Cartesian support with `n` atoms per objective (C order). */
+function atomIndex(k, n) {
+  const index = new Array(n.length);
+  let rest = k;
+  for (let m = n.length - 1; m >= 0; m--) {
+    index[m] = rest % n[m];
+    rest = Math.floor(rest / n[m]);
+  }
+  return index;
+}
+
+/**
+ * Fallback without WebGL (no viser, no plotly 3-D): the distribution as bubbles in every pair of objectives
+ * (SVG only). With all atom probabilities (`probs`, 3+ objectives) each pair is the exact 2-D marginal;
+ * otherwise the one pair of the joint heatmap is shown.
+ */
+export function projectionsFigure(dist, a) {
+  const action = dist.actions[a];
+  const names = dist.objective_names;
+  const panels = [];
+  if (action.probs && names.length >= 3) {
+    const values = atomValues(dist.support);
+    const n = dist.support.n_atoms;
+    for (let k = 0; k < names.length; k++) {
+      for (let l = k + 1; l < names.length && panels.length < 3; l++) {
+        const mass = new Map();
+        action.probs.forEach((p, atom) => {
+          if (p <= 0) return;
+          const index = atomIndex(atom, n);
+          const key = `${index[k]},${index[l]}`;
+          mass.set(key, (mass.get(key) || 0) + p);
+        });
+        const points = [...mass.entries()].map(([key, p]) => {
+          const [ik, il] = key.split(",").map(Number);
+          return { x: values[l][il], y: values[k][ik], p };
+        });
+        panels.push({ xName: names[l], yName: names[k], points });
+      }
+    }
+  } else {
+    const points = [];
+    action.joint.forEach((row, r) => row.forEach((p, c) => p > 0 && points.push({ x: dist.axes[1][c], y: dist.axes[0][r], p })));
+    panels.push({ xName: names[dist.pair[1]], yName: names[dist.pair[0]], points });
+  }
+  const peak = Math.max(1e-12, ...panels.flatMap((panel) => panel.points.map((pt) => pt.p)));
+  const data = panels.map((panel, m) => {
+    const kept = panel.points.filter((pt) => pt.p > 1e-3 * peak);
+    return {
+      type: "scatter",
+      mode: "markers",
+      x: kept.map((pt) => pt.x),
+      y: kept.map((pt) => pt.y),
+      xaxis: m === 0 ? "x" : `x${m + 1}`,
+      yaxis: m === 0 ? "y" : `y${m + 1}`,
+      marker: {
+        size: kept.map((pt) => 3 + 15 * Math.sqrt(pt.p / peak)),
+        opacity: 0.85,
+        color: kept.map((pt) => pt.p),
+        colorscale: HEAT_SCALE,
+        cmin: 0,
+        cmax: peak,
+        showscale: m === 0,
+        colorbar: { title: { text: "P" }, thickness: 12 },
+        line: { width: 0 },
+      },
+      hovertemplate: `${panel.xName} %{x}<br>${panel.yName} %{y}<br>P %{marker.color:.4f}<extra></extra>`,
+      showlegend: false,
+    };
+  });
+  const layout = baseLayout({
+    title: { text: `${action.name}: probability mass in each pair of objectives`, x: 0.02, font: { size: 14 } },
+    grid: { rows: 1, columns: panels.length, pattern: "independent", xgap: 0.15 },
+    height: 360,
+  });
+  panels.forEach((panel, m) => {
+    const suffix = m === 0 ? "" : String(m + 1);
+    layout[`xaxis${suffix}`] = { title: { text: panel.xName } };
+    layout[`yaxis${suffix}`] = { title: { text: panel.yName } };
+  });
+  return { data, layout };
+}

@@ -1,0 +1,188 @@
+// Controls for one utility: a family selector and one slider + number input per parameter, built from the
+// schemas of GET /api/utilities. It only reports edits (onChange(utility)); the caller decides when to fetch.
+
+/** A slider step of 1, 2 or 5 x 10^k giving about 100 positions over the range. */
+export function niceStep(lo, hi) {
+  const span = Math.abs(hi - lo) || 1;
+  const raw = span / 100;
+  const power = 10 ** Math.floor(Math.log10(raw));
+  const mantissa = raw / power;
+  return (mantissa < 1.5 ? 1 : mantissa < 3.5 ? 2 : 5) * power;
+}
+
+/** The value shown for a vector parameter the utility leaves at its d-dependent default. */
+export function vectorGuess(row, d) {
+  const doc = row.default_doc || "";
+  if (Array.isArray(row.default) && row.default.length === d) return row.default.slice();
+  if (/^w_j ~ 2\^/.test(doc)) {
+    const raw = Array.from({ length: d }, (_, j) => 2 ** (d - 1 - j));
+    const total = raw.reduce((a, b) => a + b, 0);
+    return raw.map((x) => x / total);
+  }
+  if (/uniform/.test(doc)) return Array.from({ length: d }, () => 1 / d);
+  const every = /^(-?[\d.]+) for every/.exec(doc);
+  if (every) return Array.from({ length: d }, () => Number(every[1]));
+  const [lo, hi] = row.range || [0, 1];
+  return Array.from({ length: d }, () => (lo + hi) / 2);
+}
+
+function node(tag, attrs = {}, text = null) {
+  const element = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === "class") element.className = v;
+    else element.setAttribute(k, String(v));
+  }
+  if (text !== null) element.textContent = text;
+  return element;
+}
+
+export class UtilityForm {
+  /**
+   * container: element to fill; utilities: GET /api/utilities rows; onChange(utility) on every edit.
+   * objectiveNames labels vector entries; presets: {name: params} used when switching family
+   * (the agent's own and its learners' parameters, so that switching back restores them).
+   */
+  constructor(container, { utilities, onChange }) {
+    this.container = container;
+    this.utilities = utilities;
+    this.onChange = onChange;
+    this.utility = null;
+    this.objectiveNames = [];
+    this.presets = {};
+  }
+
+  schemaOf(name) {
+    return this.utilities.find((u) => u.name === name)?.params || [];
+  }
+
+  /** Render the controls for `utility` ({name, params}); does not call onChange. */
+  render(utility, objectiveNames, presets = {}) {
+    this.utility = { name: utility.name, params: { ...(utility.params || {}) } };
+    this.objectiveNames = objectiveNames;
+    this.presets = presets;
+    const d = objectiveNames.length;
+    this.container.replaceChildren();
+
+    const familyRow = node("label", { class: "field" });
+    familyRow.append(node("span", { class: "field-label" }, "family"));
+    const family = node("select", { id: "utility-family", "aria-label": "utility family" });
+    for (const u of this.utilities) {
+      const option = node("option", { value: u.name, title: u.doc || "" }, u.name);
+      if (u.name === utility.name) option.selected = true;
+      family.append(option);
+    }
+    family.addEventListener("change", () => this.switchFamily(family.value));
+    familyRow.append(family);
+    this.container.append(familyRow);
+    const doc = this.utilities.find((u) => u.name === utility.name)?.doc;
+    if (doc) this.container.append(node("p", { class: "hint" }, doc.split("\n")[0]));
+
+    for (const row of this.schemaOf(utility.name)) {
+      if (row.kind === "expr") this.container.append(this.exprControl(row));
+      else if (row.kind === "vector") {
+        const value = this.utility.params[row.name] ?? vectorGuess(row, d);
+        const group = node("fieldset", { class: "vector-param" });
+        group.append(node("legend", { title: row.description }, `${row.name} — ${row.description}`));
+        value.forEach((x, k) =>
+          group.append(
+            this.scalarControl(row, x, objectiveNames[k] ?? `#${k}`, (v) => {
+              const current = (this.utility.params[row.name] ?? vectorGuess(row, d)).slice();
+              current[k] = v;
+              this.utility.params[row.name] = current;
+            }, `${row.name}-${k}`),
+          ),
+        );
+        this.container.append(group);
+      } else {
+        const value = this.utility.params[row.name] ?? row.default ?? 0;
+        this.container.append(
+          this.scalarControl(row, value, row.name, (v) => {
+            this.utility.params[row.name] = v;
+          }, row.name),
+        );
+      }
+    }
+    if (utility.name === "expr") this.container.append(this.namedNumbersControl());
+  }
+
+  switchFamily(name) {
+    const params = { ...(this.presets[name] || {}) };
+    if (name === "expr" && params.expr === undefined) params.expr = this.objectiveNames.map((_, k) => `r${k}`).join(" + ");
+    this.render({ name, params }, this.objectiveNames, this.presets);
+    this.emit();
+  }
+
+  emit() {
+    this.onChange({ name: this.utility.name, params: structuredClone(this.utility.params) });
+  }
+
+  scalarControl(row, value, label, set, key) {
+    const wrap = node("div", { class: "param", title: `${row.description} (default ${row.default_doc})` });
+    const [lo, hi] = row.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+    wrap.append(node("span", { class: "param-name" }, label));
+    const slider = node("input", {
+      type: "range",
+      min: Math.min(lo, value),
+      max: Math.max(hi, value),
+      step: niceStep(lo, hi),
+      value,
+      "data-param": key,
+      "aria-label": `${label} slider`,
+    });
+    const number = node("input", { type: "number", step: "any", value, "data-param": key, "aria-label": label, class: "param-number" });
+    slider.addEventListener("input", () => {
+      number.value = slider.value;
+      set(Number(slider.value));
+      this.emit();
+    });
+    number.addEventListener("input", () => {
+      if (number.value === "" || !Number.isFinite(Number(number.value))) return;
+      const v = Number(number.value);
+      if (v < Number(slider.min)) slider.min = v;
+      if (v > Number(slider.max)) slider.max = v;
+      slider.value = v;
+      set(v);
+      this.emit();
+    });
+    wrap.append(slider, number);
+    return wrap;
+  }
+
+  exprControl(row) {
+    const wrap = node("label", { class: "field" });
+    wrap.append(node("span", { class: "field-label" }, "u(r) ="));
+    const input = node("input", {
+      type: "text",
+      id: "utility-expr",
+      value: this.utility.params.expr ?? "",
+      spellcheck: "false",
+      placeholder: "where(r1 >= 5, r0, 0)",
+      title: row.description,
+    });
+    input.addEventListener("input", () => {
+      this.utility.params.expr = input.value;
+      this.emit();
+    });
+    wrap.append(input);
+    wrap.append(node("span", { class: "hint" }, `${row.description}; objectives are r0..r${Math.max(0, this.objectiveNames.length - 1)} (${this.objectiveNames.join(", ")})`));
+    return wrap;
+  }
+
+  namedNumbersControl() {
+    const wrap = node("label", { class: "field" });
+    wrap.append(node("span", { class: "field-label" }, "named numbers"));
+    const named = Object.entries(this.utility.params).filter(([k]) => k !== "expr");
+    const input = node("input", { type: "text", id: "utility-named", value: named.map(([k, v]) => `${k}=${v}`).join(", "), placeholder: "c=1, k=2" });
+    input.addEventListener("input", () => {
+      const params = { expr: this.utility.params.expr };
+      for (const part of input.value.split(/[,;]/)) {
+        const eq = part.indexOf("=");
+        if (eq > 0 && Number.isFinite(Number(part.slice(eq + 1)))) params[part.slice(0, eq).trim()] = Number(part.slice(eq + 1));
+      }
+      this.utility.params = params;
+      this.emit();
+    });
+    wrap.append(input);
+    return wrap;
+  }
+}

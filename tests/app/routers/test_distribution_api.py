@@ -1,0 +1,180 @@
+"""POST /api/agents/{id}/distribution: agrees with mocdqn, and refuses bad input with 4xx naming the field."""
+from __future__ import annotations
+
+
+import numpy as np
+import pytest
+
+import mocdqn
+
+EDITED = {"name": "dst-debt", "params": {"debt": 20, "deadline": 17.5}}
+
+
+def post(client, agent, **body):
+    return client.post(f"/api/agents/{agent}/distribution", json=body)
+
+
+def test_toy_start_matches_the_agent(client, agents):
+    agent = agents["toy-product"]
+    r = post(client, "toy-product", state=[0])
+    assert r.status_code == 200, r.text
+    body = r.json()
+    dist = agent.return_distribution(np.int64(0), None, 0)
+    assert body["greedy_action"] == agent.act(np.int64(0), None, 0) == dist.greedy_action
+    assert [a["expected_utility"] for a in body["actions"]] == pytest.approx(dist.expected_utility.tolist(), abs=1e-9)
+    assert np.allclose([a["expected_return"] for a in body["actions"]], dist.expected_return)
+    assert body["answered_by"] == "learner" and body["learner"] == 0
+    assert body["pair"] == [0, 1] and body["axes"] == [list(map(float, range(12)))] * 2
+    for a, row in enumerate(body["actions"]):
+        joint = np.asarray(row["joint"])
+        assert joint.shape == (12, 12)
+        assert np.allclose(joint, dist.probs[a].reshape(12, 12))      # d = 2: the joint is the distribution
+        assert np.allclose(row["marginals"][0], joint.sum(1)) and np.allclose(row["marginals"][1], joint.sum(0))
+        assert "probs" not in row
+    # the toy's exact optimum under product: a0, value 15
+    assert body["optimum"]["value"] == pytest.approx(15.0)
+    assert body["optimum"]["first_action"] == 0
+    assert body["optimum"]["trajectory"]["states"] == [[0], [1]]
+    assert body["optimum"]["final_return"] == pytest.approx([5.0, 3.0])
+    roll = body["rollout"]
+    assert roll["steps"][0]["action"] == body["greedy_action"] and roll["steps"][0]["state"] == [0]
+    assert len(roll["steps"]) == 2
+    assert roll["utility"] == pytest.approx(float(np.prod(roll["return"])))
+
+
+def test_include_probs(client, agents):
+    body = post(client, "toy-product", state=[0], include_probs=True).json()
+    dist = agents["toy-product"].return_distribution(np.int64(0), None, 0)
+    assert np.allclose([a["probs"] for a in body["actions"]], dist.probs)
+
+
+def test_dst_family_edited_deadline(client, agents):
+    """An edited deadline no learner was trained for: the nearest learner answers, the oracle is exact."""
+    agent = agents["dst-deadlines"]
+    acc, t, state = [0.0, -3.0], 3, [0, 1]
+    r = post(client, "dst-deadlines", state=state, accrued=acc, t=t, utility=EDITED)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["answered_by"] == "nearest-learner"
+    assert body["learner"] in (2, 3)             # deadlines 17 and 18 are the nearest to 17.5
+    assert body["learner_utility"]["params"]["deadline"] in (17, 18)
+    assert body["utility"]["params"]["deadline"] == 17.5
+    u = mocdqn.utility(EDITED, n_objectives=2)
+    dist = agent.return_distribution(np.array(state, dtype=np.int32), acc, t, utility=u)
+    assert body["greedy_action"] == dist.greedy_action
+    assert [a["expected_utility"] for a in body["actions"]] == pytest.approx(dist.expected_utility.tolist(), abs=1e-6)
+    opt = mocdqn.exact_optimum(agent.task, u, state=tuple(state), accrued=acc, t=t)
+    assert body["optimum"]["value"] == pytest.approx(opt.value)
+    assert body["optimum"]["first_action"] == opt.first_action
+    assert body["optimum"]["trajectory"]["actions"] == [s.action for s in opt.trajectory]
+    assert body["optimum"]["final_return"] == pytest.approx(list(opt.final_return))
+    # the rollout starts where asked and follows the exact model
+    first = body["rollout"]["steps"][0]
+    assert first["state"] == state and first["t"] == t and first["accrued"] == acc
+    assert first["action"] == body["greedy_action"]
+    # and the same query again comes from the caches, unchanged
+    assert post(client, "dst-deadlines", state=state, accrued=acc, t=t, utility=EDITED).json() == body
+
+
+def test_dst_compact_spec_and_learner(client):
+    body = post(client, "dst-deadlines", state=[0, 0], utility="dst-debt:debt=20,deadline=16").json()
+    assert (body["answered_by"], body["learner"]) == ("learner", 1)
+    body = post(client, "dst-deadlines", state=[0, 0], learner=4).json()
+    assert (body["answered_by"], body["learner"]) == ("learner", 4)
+    body = post(client, "dst-deadlines", state=[0, 0], utility="product").json()
+    assert body["answered_by"] == "rescalarised"
+
+
+def test_fruit_tree_pair_is_marginalised(client, agents):
+    agent = agents["fruit-tree-3-product"]
+    body = post(client, "fruit-tree-3-product", state=[0, 0], objectives=[2, 0]).json()
+    dist = agent.return_distribution(np.array([0, 0], dtype=np.int32), None, 0)
+    assert body["pair"] == [2, 0]
+    for a, row in enumerate(body["actions"]):
+        grid = dist.probs[a].reshape(11, 11, 11)
+        assert np.allclose(row["joint"], grid.sum(axis=1).T)          # rows = objective 2, columns = objective 0
+        assert len(row["marginals"]) == 3
+        assert np.allclose(row["marginals"][1], grid.sum(axis=(0, 2)))
+    opt = mocdqn.exact_optimum(agent.task, agent.utility)
+    assert body["optimum"]["value"] == pytest.approx(opt.value)
+    assert len(body["rollout"]["steps"]) == 7
+
+
+def test_terminal_state_has_no_decision_left(client):
+    body = post(client, "toy-product", state=[4], accrued=[11, 1], t=1).json()
+    assert body["terminal"] is True
+    assert body["rollout"]["steps"] == [] and body["rollout"]["utility"] == pytest.approx(11.0)
+    assert body["optimum"]["first_action"] is None and body["optimum"]["value"] == pytest.approx(11.0)
+
+
+# --------------------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("body,field,words", [
+    ({"state": [11, 0]}, "state", "reachable"),
+    ({"state": [2, 0]}, "state", "[row, col]"),                      # a rock
+    ({"state": [0]}, "state", "reachable"),
+    ({"state": "0,0"}, "state", ""),
+    ({"state": [0, 0.5]}, "state", ""),
+    ({}, "state", "required"),
+    ({"state": [0, 0], "accrued": [0.0]}, "accrued", "needs 2 values"),
+    ({"state": [0, 0], "accrued": [0.0, 0.0, 0.0]}, "accrued", "needs 2 values"),
+    ({"state": [0, 0], "accrued": ["x", 0]}, "accrued.0", ""),
+    ({"state": [0, 0], "t": -1}, "t", ""),
+    ({"state": [0, 0], "t": 100}, "t", "0..99"),
+    ({"state": [0, 0], "t": 1.5}, "t", ""),
+    ({"state": [0, 0], "utility": "nope"}, "utility.name", "allowed"),
+    ({"state": [0, 0], "utility": {"name": "dst-debt", "params": {"deadlin": 3}}}, "utility", "unknown parameter"),
+    ({"state": [0, 0], "utility": {"name": "dst-debt", "params": {"deadline": "soon"}}}, "utility.params.deadline", ""),
+    ({"state": [0, 0], "utility": "dst-debt:deadline=1e999"}, "utility.params.deadline", "finite"),
+    ({"state": [0, 0], "utility": 3}, "utility", ""),
+    ({"state": [0, 0], "learner": 5}, "learner", "0..4"),
+    ({"state": [0, 0], "objectives": [0, 0]}, "objectives", "two different"),
+    ({"state": [0, 0], "objectives": [0, 2]}, "objectives", "0..1"),
+    ({"state": [0, 0], "colour": "red"}, "colour", "unknown field"),
+    ({"state": [0, 0], "utility": {"name": "expr", "params": {"expr": "r0 / 0"}}}, "utility", "not finite"),
+    ({"state": [0, 0], "utility": {"name": "expr", "params": {"expr": "log(r0 - 100)"}}}, "utility", "not finite"),
+    ({"state": [0, 0], "utility": {"name": "expr", "params": {"expr": "__import__('os')"}}}, "utility", ""),
+    ({"state": [0, 0], "utility": {"name": "weighted", "params": {"w": [1, 2, 3]}}}, "utility", ""),
+    ({"state": [0, 0], "utility": {}}, "utility", ""),
+    ({"state": [10**30, 0]}, "state", ""),
+])
+def test_bad_input_is_4xx_naming_the_field(client, client_error, body, field, words):
+    r = post(client, "dst-deadlines", **body)
+    got = client_error(r, field, (400, 422))
+    assert words in got["detail"]
+
+
+@pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity"])
+def test_non_finite_accrued(client, client_error, literal):
+    raw = '{"state": [0, 0], "accrued": [%s, 0]}' % literal
+    r = client.post("/api/agents/dst-deadlines/distribution", content=raw, headers={"content-type": "application/json"})
+    client_error(r, "accrued", 422)
+
+
+def test_non_finite_utility_param(client, client_error):
+    raw = '{"state": [0, 0], "utility": {"name": "dst-debt", "params": {"deadline": NaN}}}'
+    r = client.post("/api/agents/dst-deadlines/distribution", content=raw, headers={"content-type": "application/json"})
+    client_error(r, "utility", 422)
+
+
+def test_unknown_agent(client, client_error):
+    client_error(post(client, "no-such-agent", state=[0, 0]), "agent", 404)
+
+
+def test_error_detail_lists_allowed_form(client):
+    detail = post(client, "toy-product", state=[7]).json()["detail"]
+    assert "s in 0..5" in detail
+    detail = post(client, "fruit-tree-3-product", state=[3, 9]).json()["detail"]
+    assert "row 0..7" in detail
+
+
+@pytest.mark.parametrize("agent,body", [("toy-product", {"state": [0], "include_probs": True}),
+                                        ("dst-deadlines", {"state": [0, 1], "t": 1, "accrued": [0, -1], "utility": EDITED}),
+                                        ("fruit-tree-3-product", {"state": [1, 1], "t": 1, "accrued": [0, 0, 0]}),
+                                        ("toy-product", {"state": [3], "t": 1, "accrued": [5, 3]})])
+def test_response_matches_the_documented_schema(client, agent, body):
+    """The OpenAPI schema of the endpoint (schemas.DistributionResponse) describes what it sends."""
+    from app.schemas import DistributionResponse
+
+    got = post(client, agent, **body).json()
+    model = DistributionResponse.model_validate(got)
+    assert model.rollout.return_ == got["rollout"]["return"]

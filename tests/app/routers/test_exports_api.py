@@ -1,0 +1,46 @@
+"""POST /api/agents/{id}/export: CSV and JSON of exactly what the distribution endpoint returns."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+
+BODY = {"state": [0, 1], "accrued": [0.0, -1.0], "t": 1, "utility": "dst-debt:debt=20,deadline=17.5"}
+
+
+def test_json_export_equals_distribution(client):
+    shown = client.post("/api/agents/dst-deadlines/distribution", json=BODY).json()
+    r = client.post("/api/agents/dst-deadlines/export?format=json", json=BODY)
+    assert r.status_code == 200
+    assert json.loads(r.content) == shown
+    cd = r.headers["content-disposition"]
+    assert cd.startswith("attachment;")
+    assert 'filename="dst-deadlines_state-0-1_t1_dst-debt_debt=20_deadline=17.5' in cd and cd.endswith('.json"')
+
+
+def test_csv_export_rows(client):
+    shown = client.post("/api/agents/dst-deadlines/distribution", json=BODY).json()
+    r = client.post("/api/agents/dst-deadlines/export?format=csv", json=BODY)
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    assert r.headers["content-disposition"].endswith('.csv"')
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert rows[0] == ["kind", "action", "name", "treasure", "time", "probability"]
+    joint = [row for row in rows[1:] if row[0] == "joint"]
+    assert len(joint) == 4 * 25 * 51
+    for row in joint[:: 97]:
+        a, x, y, p = int(row[1]), float(row[3]), float(row[4]), float(row[5])
+        i, j = shown["axes"][0].index(x), shown["axes"][1].index(y)
+        assert p == shown["actions"][a]["joint"][i][j]
+        assert row[2] == shown["action_names"][a]
+    eu = {int(row[1]): float(row[5]) for row in rows if row[0] == "expected_utility"}
+    assert eu == {a["action"]: a["expected_utility"] for a in shown["actions"]}
+    er = [(int(row[1]), row[3], float(row[5])) for row in rows if row[0] == "expected_return"]
+    assert len(er) == 8
+    for a, name, value in er:
+        assert value == shown["actions"][a]["expected_return"][shown["objective_names"].index(name)]
+
+
+def test_export_bad_format_and_bad_body(client, client_error):
+    client_error(client.post("/api/agents/dst-deadlines/export?format=xlsx", json=BODY), "format", 422)
+    client_error(client.post("/api/agents/dst-deadlines/export?format=csv", json={**BODY, "state": [5, 0]}), "state", 422)

@@ -1,0 +1,49 @@
+"""The repository's own agents/ (when present): each loads, lists its states and answers at its start.
+
+Skipped for agents not trained yet; the toy's answer is checked against the exact values.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from app.settings import REPO, Settings
+
+SHIPPED = ["toy-product", "dst-deadlines", "fruit-tree-3-product", "fruit-tree-2-table1"]
+
+
+@pytest.fixture(scope="module")
+def shipped_client(tmp_path_factory):
+    from app.main import create_app
+
+    settings = Settings(agents_dir=REPO / "agents", checkpoints_dir=tmp_path_factory.mktemp("ckpt"))
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.mark.parametrize("agent_id", SHIPPED)
+def test_shipped_agent_answers(shipped_client, agent_id):
+    if not (REPO / "agents" / agent_id / "config.json").is_file():
+        pytest.skip(f"agents/{agent_id} is not there (yet)")
+    entry = shipped_client.app.state.registry.get(agent_id)
+    assert entry.source == "shipped"
+    states = shipped_client.get(f"/api/agents/{agent_id}/states").json()
+    start = next(s for s in states["states"] if s["id"] == states["start"])
+    r = shipped_client.post(f"/api/agents/{agent_id}/distribution", json={"state": start["state"]})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    agent = entry.agent
+    obs = np.asarray(agent.task.observation(tuple(start["state"])))
+    assert body["greedy_action"] == agent.act(obs, None, 0)
+    assert body["answered_by"] == "learner"
+
+
+def test_shipped_toy_learned_the_esr_values(shipped_client):
+    if not (REPO / "agents" / "toy-product" / "config.json").is_file():
+        pytest.skip("agents/toy-product is not there (yet)")
+    body = shipped_client.post("/api/agents/toy-product/distribution", json={"state": [0]}).json()
+    # exact: E[u] of a0 = 5 * 3 = 15, of a1 = 0.5 * 11 + 0.5 * 11 = 11; a0 is ESR-optimal
+    assert [a["expected_utility"] for a in body["actions"]] == pytest.approx([15.0, 11.0], abs=0.5)
+    assert body["greedy_action"] == 0 == body["optimum"]["first_action"]
+    assert body["rollout"]["utility"] == pytest.approx(body["optimum"]["value"]) == pytest.approx(15.0)

@@ -1,0 +1,46 @@
+"""GET /api/agents/{id}/timeline: the snapshots written during training, re-scored here."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+import mocdqn
+
+
+def test_timeline_of_a_trained_agent(client, agents, app):
+    entry = app.state.registry.get("toy-product")
+    tl = mocdqn.load_timeline(entry.directory)
+    r = client.get("/api/agents/toy-product/timeline?objectives=0,1&learner=0")
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["steps"] == tl.steps.tolist() and len(body["snapshots"]) == len(tl.steps) >= 2
+    assert body["state"] == [0] and body["pair"] == [0, 1]
+    agent = agents["toy-product"]
+    last = body["snapshots"][-1]
+    probs = tl.probs[-1, 0].astype(np.float64)                 # [A, K]
+    u = agent.utility(torch.as_tensor(agent.support.atoms)).numpy()
+    assert [a["expected_utility"] for a in last["actions"]] == pytest.approx((probs @ u).tolist(), rel=1e-6)
+    assert np.allclose(last["actions"][1]["joint"], probs[1].reshape(12, 12))
+    assert last["greedy_action"] == 0 or probs[0] @ u <= probs[1] @ u   # s0: both legal, the better one
+
+
+def test_timeline_learner_and_pair_checked(client, client_error):
+    client_error(client.get("/api/agents/dst-deadlines/timeline?learner=9"), "learner", 422)
+    client_error(client.get("/api/agents/dst-deadlines/timeline?objectives=0,0"), "objectives", 422)
+    client_error(client.get("/api/agents/dst-deadlines/timeline?objectives=a,b"), "objectives", 422)
+    client_error(client.get("/api/agents/dst-deadlines/timeline?learner=-1"), "learner", 422)
+    body = client.get("/api/agents/dst-deadlines/timeline?learner=3").json()
+    assert len(body["snapshots"][0]["actions"]) == 4
+
+
+def test_no_timeline_is_404(client, client_error, layout_root):
+    import shutil
+
+    src = layout_root / "agents" / "toy-product"
+    dst = layout_root / "checkpoints" / "user" / "no-timeline"
+    shutil.copytree(src, dst)
+    (dst / "timeline.safetensors").unlink()
+    info = client.post("/api/agents/load", json={"path": "user/no-timeline"}).json()
+    assert info["has_timeline"] is False
+    client_error(client.get(f"/api/agents/{info['id']}/timeline"), "agent", 404)

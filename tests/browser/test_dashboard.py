@@ -1,0 +1,429 @@
+"""The dashboard in a real browser against the live API: what the page shows must be what the API answers.
+
+Each test opens the page on the DST agent (see conftest.py), acts as a user would (select, click, type,
+download, reload) and ends by asserting that the page logged no console error.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import struct
+import urllib.parse
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.timeout(120)
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "screenshot.png"
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def ready_token(page) -> str | None:
+    return page.evaluate("document.body.dataset.ready ?? null")
+
+
+def wait_update(page, before: str | None) -> str:
+    """Wait until the page has drawn a distribution newer than `before`; fail on a shown API error."""
+    page.wait_for_function(
+        "before => document.body.dataset.ready !== undefined && document.body.dataset.ready !== before",
+        arg=before,
+    )
+    token = ready_token(page)
+    assert token != "error", page.inner_text("#messages")
+    return token
+
+
+def open_dashboard(page, server, query: str = "") -> str:
+    page.goto(f"{server.url}/{query}")
+    token = wait_update(page, None)
+    if not query:
+        # Pick the DST agent through its selector, as a user would.
+        if page.input_value("#agent-select") != server.dst_agent:
+            page.select_option("#agent-select", server.dst_agent)
+            token = wait_update(page, token)
+    return token
+
+
+def agent_info(server) -> dict:
+    return next(a for a in server.api("/api/agents") if a["id"] == server.dst_agent)
+
+
+def shown_view(page) -> dict:
+    return {k: v[0] for k, v in urllib.parse.parse_qs(urllib.parse.urlparse(page.url).query).items()}
+
+
+def api_distribution(server, view: dict) -> dict:
+    """The distribution the API gives for the view in the page's URL (the page's own request, redone)."""
+    body = {
+        "state": [int(x) for x in view["state"].split(",")],
+        "accrued": [float(x) for x in view["accrued"].split(",")],
+        "t": int(view["t"]),
+        "utility": view["utility"],
+        "learner": int(view["learner"]) if "learner" in view else None,
+        "objectives": [int(x) for x in view["pair"].split(",")],
+    }
+    return server.api(f"/api/agents/{view['agent']}/distribution", body)
+
+
+def assert_no_console_errors(page):
+    assert page.console_log.errors == [], "\n".join(page.console_log.errors)
+
+
+def deadline_pair(server, state: list[int], accrued: list[float], t: int) -> tuple[float, float]:
+    """Two deadlines under which the agent's greedy rollout from `state` differs (asked of the API)."""
+    rollouts = {}
+    for deadline in (19, 15, 17, 16, 18, 12, 25, 10, 30):
+        utility = {"name": "dst-debt", "params": {"debt": 20, "deadline": deadline, "fee": 1, "penalty": -100}}
+        r = server.api(f"/api/agents/{server.dst_agent}/distribution",
+                       {"state": state, "accrued": accrued, "t": t, "utility": utility, "objectives": [0, 1]})
+        key = (r["greedy_action"], tuple(tuple(s["state"]) for s in r["rollout"]["steps"]))
+        for other, other_key in rollouts.items():
+            if other_key != key:
+                return other, deadline
+        rollouts[deadline] = key
+    pytest.fail(f"no two deadlines give different greedy rollouts from {state}: {rollouts}")
+
+
+# ----------------------------------------------------------------------------- tests
+
+
+def test_heatmap_per_action_with_labelled_axes_and_colour_bar(page, live_server):
+    token = open_dashboard(page, live_server)
+    info = agent_info(live_server)
+    states = live_server.api(f"/api/agents/{live_server.dst_agent}/states")
+    # Click a state other than the start: a sea cell on the second row.
+    target = next(s for s in states["states"] if s["state"] == [1, 1]) if any(
+        s["state"] == [1, 1] for s in states["states"]) else states["states"][1]
+    page.click(f'#env-view .state[data-state="{target["id"]}"]')
+    wait_update(page, token)
+    assert page.inner_text("#state-label").startswith(target["label"])
+    assert shown_view(page)["state"] == target["id"]
+    assert page.input_value("#t-input") == str(target["t"])
+
+    cards = page.locator("#heatmaps .heatmap-card")
+    assert cards.count() == info["n_actions"]
+    for a in range(info["n_actions"]):
+        card = cards.nth(a)
+        assert card.locator("svg.main-svg").count() >= 1
+        assert card.locator(".heatmaplayer image").count() == 1, "one heatmap trace drawn per action"
+        assert card.locator(".xtitle").text_content() == f"return on {info['objectives'][1]}"
+        assert card.locator(".ytitle").text_content() == f"return on {info['objectives'][0]}"
+        assert card.locator(".colorbar").count() == 1
+        assert info["action_names"][a] in card.locator(".gtitle").text_content()
+
+    api = api_distribution(live_server, shown_view(page))
+    greedy = api["greedy_action"]
+    assert page.get_attribute("#greedy-action", "data-action") == str(greedy)
+    assert "greedy" in (cards.nth(greedy).get_attribute("class") or "")
+    for a, action in enumerate(api["actions"]):
+        row = page.locator(f'#actions-table tbody tr[data-action="{a}"] td')
+        assert float(row.nth(2).inner_text()) == pytest.approx(action["expected_utility"], rel=1e-3, abs=1e-3)
+    assert page.get_attribute("#answered-by", "data-answered-by") == api["answered_by"]
+    assert page.locator("#marginals-plot .barlayer").count() == len(info["objectives"])
+    assert page.locator("#composite-plot .heatmaplayer image").count() == info["n_actions"]
+    assert_no_console_errors(page)
+
+
+def test_deadline_edit_updates_greedy_action_and_path_as_the_api_says(page, live_server, artifacts_dir):
+    token = open_dashboard(page, live_server)
+    view = shown_view(page)
+    state = [int(x) for x in view["state"].split(",")]
+    accrued = [float(x) for x in view["accrued"].split(",")]
+    before_deadline, after_deadline = deadline_pair(live_server, state, accrued, int(view["t"]))
+
+    deadline = page.locator('#utility-form input.param-number[data-param="deadline"]')
+    deadline.fill(str(before_deadline))
+    token = wait_update(page, token)
+    before_text = (page.inner_text("#greedy-action"), page.inner_text("#greedy-path"))
+    before_actions = page.get_attribute("#greedy-path", "data-actions")
+
+    deadline.fill(str(after_deadline))
+    wait_update(page, token)
+    view = shown_view(page)
+    assert f"deadline={after_deadline}" in view["utility"]
+    after_text = (page.inner_text("#greedy-action"), page.inner_text("#greedy-path"))
+    assert after_text != before_text, "the displayed greedy action or path must change with the deadline"
+    assert page.get_attribute("#greedy-path", "data-actions") != before_actions
+
+    api = api_distribution(live_server, view)
+    assert page.get_attribute("#greedy-action", "data-action") == str(api["greedy_action"])
+    assert page.inner_text("#greedy-action").startswith(api["action_names"][api["greedy_action"]])
+    assert page.get_attribute("#greedy-path", "data-actions") == ",".join(str(s["action"]) for s in api["rollout"]["steps"])
+    # The path drawn on the map and the optimum beside it are the API's too.
+    steps = [",".join(str(x) for x in s["state"]) for s in api["rollout"]["steps"]]
+    assert page.get_attribute("#greedy-path", "data-path").split()[: len(steps)] == steps
+    assert float(page.get_attribute("#optimum", "data-value")) == pytest.approx(api["optimum"]["value"])
+    attains = abs(api["rollout"]["utility"] - api["optimum"]["value"]) <= 1e-6 * max(1, abs(api["optimum"]["value"]))
+    assert page.get_attribute("#attains", "data-attains") == str(attains).lower()
+    assert page.locator("#env-view polyline.path-greedy, #env-view circle.path-greedy").count() == 1
+    assert page.locator("#env-view polyline.path-optimum, #env-view circle.path-optimum").count() == 1
+
+    page.wait_for_timeout(300)  # let plotly finish its transitions before the picture
+    page.screenshot(path=str(artifacts_dir / "dashboard.png"), full_page=False)
+    if os.environ.get("MOCDQN_UPDATE_SCREENSHOT"):
+        shutil.copyfile(artifacts_dir / "dashboard.png", DOCS_SCREENSHOT)
+    assert_no_console_errors(page)
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    return struct.unpack(">II", data[16:24])
+
+
+def test_exports_png_svg_csv_json_and_composite(page, live_server, tmp_path):
+    open_dashboard(page, live_server)
+    info = agent_info(live_server)
+    page.select_option("#png-scale", "3")
+    card = page.locator("#heatmaps .heatmap-card").first
+    card_width = card.locator(".heatmap-plot").bounding_box()["width"]
+
+    with page.expect_download() as download:
+        card.locator('button[data-export="png"]').click()
+    png = Path(download.value.path()).read_bytes()
+    assert png.startswith(PNG_SIGNATURE) and len(png) > 10_000
+    width, _ = png_size(png)
+    assert width >= 2.5 * card_width, "PNG rasterised at the chosen scale"
+
+    with page.expect_download() as download:
+        card.locator('button[data-export="svg"]').click()
+    svg = ET.fromstring(Path(download.value.path()).read_bytes())
+    assert svg.tag.endswith("svg")
+    text = " ".join(t for t in svg.itertext())
+    assert info["objectives"][0] in text and info["objectives"][1] in text, "axis titles are in the SVG"
+
+    with page.expect_download() as download:
+        page.click("#composite-svg")
+    composite = ET.fromstring(Path(download.value.path()).read_bytes())
+    assert composite.tag.endswith("svg")
+    composite_text = " ".join(composite.itertext())
+    assert all(name in composite_text for name in info["action_names"]) and "E[u]" in composite_text
+
+    with page.expect_download() as download:
+        page.click("#composite-png")
+    assert Path(download.value.path()).read_bytes().startswith(PNG_SIGNATURE)
+
+    with page.expect_download() as download:
+        page.click("#export-json")
+    exported = json.loads(Path(download.value.path()).read_text())
+    api = api_distribution(live_server, shown_view(page))
+    assert exported["greedy_action"] == api["greedy_action"]
+    assert [a["expected_utility"] for a in exported["actions"]] == pytest.approx([a["expected_utility"] for a in api["actions"]])
+
+    with page.expect_download() as download:
+        page.click("#export-csv")
+    csv_text = Path(download.value.path()).read_text()
+    assert info["objectives"][0] in csv_text.splitlines()[0]
+    assert_no_console_errors(page)
+
+
+def test_viser_view_renders_in_an_iframe_and_follows_the_action(page, live_server):
+    open_dashboard(page, live_server)
+    assert page.evaluate("document.body.dataset.webgl") == "true", "headless Chromium should have WebGL (SwiftShader)"
+    assert page.get_attribute("#viser-frame", "src") is None, "viser loads only when scrolled to"
+    page.locator("#view3d").scroll_into_view_if_needed()
+    frame = page.frame_locator("#viser-frame")
+    frame.locator("canvas").first.wait_for(state="attached", timeout=30_000)
+    with page.expect_response(lambda r: r.url.endswith("/api/view3d") and r.request.method == "POST") as response:
+        page.locator('#actions-table tbody tr[data-action="1"]').click()
+    assert response.value.ok and response.value.json()["ok"] is True
+    assert response.value.request.post_data_json["action"] == 1
+    assert shown_view(page)["action"] == "1"
+    assert_no_console_errors(page)
+
+
+def test_url_round_trip_restores_the_view(page, live_server):
+    token = open_dashboard(page, live_server)
+    info = agent_info(live_server)
+    states = live_server.api(f"/api/agents/{live_server.dst_agent}/states")
+    target = next(s for s in states["states"] if not s["terminal"] and s["id"] != states["start"])
+    page.click(f'#env-view .state[data-state="{target["id"]}"]')
+    token = wait_update(page, token)
+    page.fill("#t-input", "3")
+    token = wait_update(page, token)
+    page.locator('#utility-form input.param-number[data-param="deadline"]').fill("17.5")
+    token = wait_update(page, token)
+    if len(info["learners"]) > 1:
+        page.select_option("#compare-select", f"{live_server.dst_agent}:{info['learners'][-1]['index']}")
+        token = wait_update(page, token)
+        assert page.is_visible("#compare-card")
+    page.locator('#heatmaps .heatmap-card[data-action="2"]').click()
+    url = page.url
+    shown = {sel: page.inner_text(sel) for sel in ("#greedy-action", "#greedy-path", "#optimum", "#answered-by", "#state-label")}
+
+    page.reload()
+    wait_update(page, None)
+    assert page.url == url
+    assert {sel: page.inner_text(sel) for sel in shown} == shown
+    assert page.input_value("#t-input") == "3"
+    assert page.input_value('#utility-form input.param-number[data-param="deadline"]') == "17.5"
+    assert "chosen" in page.get_attribute('#heatmaps .heatmap-card[data-action="2"]', "class")
+    if len(info["learners"]) > 1:
+        assert page.is_visible("#compare-card")
+        assert page.input_value("#compare-select") == f"{live_server.dst_agent}:{info['learners'][-1]['index']}"
+
+    # A shared link opened in a fresh page restores the same view.
+    other = page.context.new_page()
+    other.goto(url)
+    wait_update(other, None)
+    assert {sel: other.inner_text(sel) for sel in shown} == shown
+    other.close()
+    assert_no_console_errors(page)
+
+
+def test_timeline_slider_scrubs_snapshots(page, live_server):
+    info = agent_info(live_server)
+    if not info["has_timeline"]:
+        pytest.skip(f"{info['id']} has no timeline.safetensors")
+    open_dashboard(page, live_server)
+    timeline = live_server.api(f"/api/agents/{info['id']}/timeline?objectives=0,1&learner=0")
+    page.wait_for_selector("#timeline-card:not([hidden]) #timeline-heatmaps .heatmaplayer image")
+    slider = page.locator("#timeline-slider")
+    assert slider.get_attribute("max") == str(len(timeline["snapshots"]) - 1)
+    slider.fill("0")
+    assert f"{timeline['snapshots'][0]['steps']} steps" in page.inner_text("#timeline-label")
+    assert page.locator("#timeline-heatmaps .heatmaplayer image").count() == info["n_actions"]
+    assert_no_console_errors(page)
+
+
+def test_api_errors_are_shown_with_their_detail(page, live_server):
+    open_dashboard(page, live_server)
+    page.fill("#load-path", "../outside")
+    with page.expect_response(lambda r: r.url.endswith("/api/agents/load")) as response:
+        page.click("#load-form button[type=submit]")
+    detail = response.value.json()["detail"]
+    page.wait_for_selector("#messages .message.error")
+    assert detail in page.inner_text("#messages")
+    # The failed request is logged by Chromium itself ("Failed to load resource"); nothing else may be.
+    assert [e for e in page.console_log.errors if "Failed to load resource" not in e] == []
+
+
+def test_training_run_streams_progress_and_cancels(page, live_server):
+    open_dashboard(page, live_server)
+    page.select_option("#train-env", "dst")
+    page.fill("#train-utility", "dst-debt:debt=20,deadline=19")
+    page.fill("#train-steps", "200000")
+    with page.expect_response(lambda r: r.url.endswith("/api/runs") and r.request.method == "POST") as response:
+        page.click("#train-start")
+    assert response.value.status == 202
+    run_id = response.value.json()["id"]
+    page.wait_for_selector("#curve-card:not([hidden]) #curve-plot .main-svg")
+    page.wait_for_function("document.querySelector('#run-status').textContent.includes('running')")
+    assert page.is_enabled("#train-cancel")
+    page.click("#train-cancel")
+    page.wait_for_function("document.querySelector('#run-status').textContent.includes('cancelled')", timeout=30_000)
+    assert live_server.api(f"/api/runs/{run_id}")["status"] == "cancelled"
+    assert page.is_enabled("#train-start")
+    assert_no_console_errors(page)
+
+
+def test_expression_utility_rescalarises_and_matches_the_api(page, live_server):
+    token = open_dashboard(page, live_server)
+    page.select_option("#utility-family", "expr")
+    token = wait_update(page, token)
+    page.fill("#utility-expr", "where(r0 >= 10, r0 + r1, -50)")
+    wait_update(page, token)
+    view = shown_view(page)
+    assert view["utility"] == "expr:where(r0 >= 10, r0 + r1, -50)"
+    api = api_distribution(live_server, view)
+    assert api["answered_by"] == "rescalarised"
+    assert page.get_attribute("#answered-by", "data-answered-by") == "rescalarised"
+    assert "may miss the new optimum" in page.inner_text("#answered-by")
+    assert page.get_attribute("#greedy-action", "data-action") == str(api["greedy_action"])
+    assert float(page.get_attribute("#optimum", "data-value")) == pytest.approx(api["optimum"]["value"])
+    assert_no_console_errors(page)
+
+
+def test_view_state_codec_round_trips(page, live_server):
+    """state.js in the page itself: every utility form the page writes reads back identically."""
+    page.goto(f"{live_server.url}/static/index.html")
+    result = page.evaluate("""async () => {
+        const s = await import('/static/js/state.js');
+        const utilities = [
+            {name: 'dst-debt', params: {debt: 20, deadline: 17.5, fee: 1, penalty: -100}},
+            {name: 'ideal-distance', params: {w: [0.25, 0.75], ideal: [10, 12.5]}},
+            {name: 'product', params: {}},
+            {name: 'expr', params: {expr: 'min(r0, 2*r1) - c', c: 1}},
+        ];
+        const out = [];
+        for (const utility of utilities) {
+            const view = {...s.emptyView(), agent: 'a', learner: 3, state: '2,1', accrued: [8.2, -2], t: 3,
+                          pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}};
+            out.push([view, s.viewFromQuery(s.queryFromView(view))]);
+        }
+        return out;
+    }""")
+    for written, read in result:
+        assert read == written
+
+
+def test_toy_graph_greys_the_illegal_action(page, live_server):
+    agents = {a["id"]: a for a in live_server.api("/api/agents")}
+    if "toy-product" not in agents:
+        pytest.skip("the shipped toy-product agent is not in agents/")
+    token = open_dashboard(page, live_server, "?agent=toy-product")
+    assert page.locator("#env-view .node.state").count() == 6
+    page.click('#env-view .state[data-state="1"]')  # s1: a single legal action (paper Fig. 1)
+    wait_update(page, token)
+    api = api_distribution(live_server, shown_view(page))
+    legal = [a["legal"] for a in api["actions"]]
+    assert legal.count(False) == 1
+    illegal = legal.index(False)
+    card = page.locator(f'#heatmaps .heatmap-card[data-action="{illegal}"]')
+    assert "illegal" in card.get_attribute("class")
+    assert "(illegal)" in card.locator(".gtitle").text_content()
+    assert "illegal" in page.get_attribute(f'#actions-table tbody tr[data-action="{illegal}"]', "class")
+    assert page.get_attribute("#greedy-action", "data-action") == str(legal.index(True))
+    assert_no_console_errors(page)
+
+
+def test_plot_builders_on_a_worked_example(page, live_server):
+    """plots.js is pure: a 2-action, 3 x 4 example checked against Figure 2's conventions."""
+    page.goto(f"{live_server.url}/static/index.html")
+    out = page.evaluate("""async () => {
+        const p = await import('/static/js/plots.js');
+        const zeros = () => [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]];
+        const a0 = zeros(); a0[2][1] = 1;                 // all mass at (y = 20, x = 1)
+        const a1 = zeros(); a1[0][3] = 0.5; a1[1][0] = 0.5;
+        const dist = {
+            pair: [0, 1], objective_names: ['treasure', 'time'], action_names: ['up', 'down'],
+            axes: [[0, 10, 20], [0, 1, 2, 3]], greedy_action: 1,
+            support: {v_min: [0, 0], v_max: [20, 3], n_atoms: [3, 4]},
+            actions: [
+                {action: 0, name: 'up', legal: true, expected_return: [20, 1], expected_utility: 2.5, joint: a0,
+                 marginals: [[0, 0, 1], [0, 1, 0, 0]]},
+                {action: 1, name: 'down', legal: true, expected_return: [5, 1.5], expected_utility: 3.25, joint: a1,
+                 marginals: [[0.5, 0.5, 0], [0.5, 0, 0, 0.5]]},
+            ],
+        };
+        const heat = p.heatmapFigure(dist, 1, {box: p.massBox(dist.actions, 1e-3, 0)});
+        const composite = p.compositeFigure(dist);
+        return {
+            box: p.massBox(dist.actions, 1e-3, 0),
+            zmax: p.jointMax(dist.actions),
+            x: heat.data[0].x, y: heat.data[0].y, z: heat.data[0].z,
+            xtitle: heat.layout.xaxis.title.text, ytitle: heat.layout.yaxis.title.text,
+            yrange: heat.layout.yaxis.range, title: heat.layout.title.text,
+            marker: [heat.data[1].x[0], heat.data[1].y[0]],
+            compositeHeatmaps: composite.data.filter((t) => t.type === 'heatmap').map((t) => [t.coloraxis, t.xaxis, t.yaxis]),
+            compositeTitles: composite.layout.annotations.map((a) => a.text),
+            cmax: composite.layout.coloraxis.cmax,
+            atoms: p.atomValues(dist.support),
+        };
+    }""")
+    assert out["box"] == [[0, 2], [0, 3]]
+    assert out["zmax"] == 1
+    # Figure 2: Y is the pair's first objective (rows of `joint`), X its second.
+    assert out["y"] == [0, 10, 20] and out["x"] == [0, 1, 2, 3]
+    assert out["ytitle"] == "return on treasure" and out["xtitle"] == "return on time"
+    assert out["yrange"] == [-5, 25]
+    assert "down" in out["title"] and "greedy" in out["title"] and "3.25" in out["title"]
+    assert out["marker"] == [1.5, 5], "E[Z] marked at (x = time, y = treasure)"
+    assert out["compositeHeatmaps"] == [["coloraxis", "x", "y"], ["coloraxis", "x2", "y2"]]
+    assert "E[u] = 2.5" in out["compositeTitles"][0] and "greedy" in out["compositeTitles"][1]
+    assert out["cmax"] == 1
+    assert out["atoms"] == [[0, 10, 20], [0, 1, 2, 3]]
