@@ -47,3 +47,30 @@ def test_shipped_toy_learned_the_esr_values(shipped_client):
     assert [a["expected_utility"] for a in body["actions"]] == pytest.approx([15.0, 11.0], abs=0.5)
     assert body["greedy_action"] == 0 == body["optimum"]["first_action"]
     assert body["rollout"]["utility"] == pytest.approx(body["optimum"]["value"]) == pytest.approx(15.0)
+
+
+@pytest.mark.parametrize("agent_id", ["fruit-tree-3-product", "fruit-tree-2-table1"])
+def test_shipped_fruit_tree_agents_are_optimal_for_every_learner(shipped_client, agent_id):
+    """Each learner's greedy rollout from the root attains the exact optimum of its utility."""
+    if not (REPO / "agents" / agent_id / "config.json").is_file():
+        pytest.skip(f"agents/{agent_id} is not there (yet)")
+    info = next(a for a in shipped_client.get("/api/agents").json() if a["id"] == agent_id)
+    for learner in info["learners"]:
+        body = shipped_client.post(f"/api/agents/{agent_id}/distribution",
+                                   json={"state": [0, 0], "learner": learner["index"]}).json()
+        assert body["answered_by"] == "learner"
+        assert body["rollout"]["utility"] == pytest.approx(body["optimum"]["value"], rel=1e-6), learner
+
+
+def test_shipped_dst_agent_moves_to_the_oracle_treasure_when_the_deadline_moves(shipped_client):
+    """The issue's example: deadline 19 -> treasure 23.7, deadline 17 -> treasure 22.4, as the oracle says."""
+    if not (REPO / "agents" / "dst-deadlines" / "config.json").is_file():
+        pytest.skip("agents/dst-deadlines is not there (yet)")
+    reached = {}
+    for deadline in (19, 17):
+        body = shipped_client.post("/api/agents/dst-deadlines/distribution", json={
+            "state": [0, 0], "utility": {"name": "dst-debt", "params": {"debt": 20, "deadline": deadline}}}).json()
+        assert body["answered_by"] == "learner"
+        reached[deadline] = round(body["rollout"]["return"][0], 4)
+        assert reached[deadline] == round(body["optimum"]["final_return"][0], 4)
+    assert reached == {19: 23.7, 17: 22.4}
