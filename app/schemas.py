@@ -112,11 +112,13 @@ class Rollout(BaseModel):
     # "return" is a keyword: the alias keeps the JSON name
     return_: list[float] = Field(alias="return")
     utility: float | None
+    final_state: list[int] = Field(description="where the rollout ends (after its last step)")
 
 
 class Trajectory(BaseModel):
     states: list[list[int]]
     actions: list[int]
+    final_state: list[int] | None = Field(None, description="where the optimal trajectory ends (after its last action)")
 
 
 class OptimumInfo(BaseModel):

@@ -1,7 +1,9 @@
 """Liveness, client configuration and the utility catalogue."""
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request
 
 import mocdqn
 from mocdqn.utilities import UTILITY_NAMES, describe_utilities, schema
@@ -25,6 +27,7 @@ def client_config(request: Request):
 
 
 @router.get("/api/utilities", response_model=list[UtilityInfo])
-def utilities():
+def utilities(n_objectives: Annotated[int | None, Query(ge=1, le=16, description=
+                  "resolve vector defaults (weights, ideal point) for this many objectives")] = None):
     docs = dict(line.split(": ", 1) for line in describe_utilities().splitlines())
-    return [{"name": n, "doc": docs.get(n, "").split(" [")[0], "params": schema(n)} for n in UTILITY_NAMES]
+    return [{"name": n, "doc": docs.get(n, "").split(" [")[0], "params": schema(n, n_objectives)} for n in UTILITY_NAMES]

@@ -221,7 +221,7 @@ def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, 
         if ended:
             break
     value = _finite(utility(torch.as_tensor(acc, dtype=torch.float64)))
-    return {"steps": steps, "return": acc.tolist(), "utility": value}
+    return {"steps": steps, "return": acc.tolist(), "utility": value, "final_state": list(state)}
 
 
 def decision_key(entry: AgentEntry, learner: int, ukey: str, state, acc, t: int) -> tuple:
@@ -274,14 +274,18 @@ def prefetch_decisions(entry: AgentEntry, utility: mocdqn.Utility, learner: int,
     return rows
 
 
-def optimum_json(opt, q: Query, utility: mocdqn.Utility) -> dict:
+def optimum_json(opt, q: Query, utility: mocdqn.Utility, task: mocdqn.Task | None = None) -> dict:
     if opt is None:   # a terminal state: nothing left to decide
         value = _finite(utility(torch.as_tensor(q.accrued, dtype=torch.float64)))
-        return {"value": value, "first_action": None, "trajectory": {"states": [], "actions": []},
+        return {"value": value, "first_action": None, "trajectory": {"states": [], "actions": [], "final_state": list(q.state)},
                 "final_return": q.accrued.tolist(), "worst": value}
+    last = opt.trajectory[-1]
+    # the oracle's trajectory follows the most probable successor; so does its last move
+    final_state = max(task.transitions(last.state, last.action), key=lambda o: o[0])[1] if task is not None else None
     return {"value": _finite(opt.value), "first_action": int(opt.first_action),
             "trajectory": {"states": [list(s.state) for s in opt.trajectory], "actions": [s.action for s in opt.trajectory],
-                           "rewards": [list(s.reward) for s in opt.trajectory]},
+                           "rewards": [list(s.reward) for s in opt.trajectory],
+                           "final_state": None if final_state is None else list(final_state)},
             "final_return": list(opt.final_return), "worst": _finite(opt.worst)}
 
 
@@ -356,7 +360,7 @@ class DistributionService:
             "support": support.to_json(), "pair": [i, j],
             "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
             "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
-            "optimum": optimum_json(opt, q, u), "terminal": terminal,
+            "optimum": optimum_json(opt, q, u, task), "terminal": terminal,
         }
 
 

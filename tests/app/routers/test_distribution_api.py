@@ -35,10 +35,12 @@ def test_toy_start_matches_the_agent(client, agents):
     assert body["optimum"]["value"] == pytest.approx(15.0)
     assert body["optimum"]["first_action"] == 0
     assert body["optimum"]["trajectory"]["states"] == [[0], [1]]
+    assert body["optimum"]["trajectory"]["final_state"] == [3]      # s0 -a0-> s1 -a0-> s3
     assert body["optimum"]["final_return"] == pytest.approx([5.0, 3.0])
     roll = body["rollout"]
     assert roll["steps"][0]["action"] == body["greedy_action"] and roll["steps"][0]["state"] == [0]
     assert len(roll["steps"]) == 2
+    assert roll["final_state"] == ([3] if body["greedy_action"] == 0 else roll["final_state"])
     assert roll["utility"] == pytest.approx(float(np.prod(roll["return"])))
 
 

@@ -34,3 +34,13 @@ def test_utilities_catalogue(client):
     debt = next(r for r in rows if r["name"] == "dst-debt")
     assert debt["params"] == schema("dst-debt")
     assert "Deep-Sea-Treasure" in debt["doc"]
+
+
+def test_utilities_with_vector_defaults_for_d_objectives(client):
+    rows = client.get("/api/utilities", params={"n_objectives": 3}).json()
+    ideal = next(r for r in rows if r["name"] == "ideal-distance")
+    by_name = {p["name"]: p for p in ideal["params"]}
+    assert by_name["ideal"]["default"] == [10.0, 10.0, 10.0]
+    assert by_name["w"]["default"] == schema("ideal-distance", 3)[0]["default"] and len(by_name["w"]["default"]) == 3
+    r = client.get("/api/utilities", params={"n_objectives": 0})
+    assert r.status_code == 422 and "n_objectives" in r.json()["detail"]
