@@ -1,0 +1,247 @@
+r"""What the three ESR baselines share: input features, a seeded MLP, masking, clean evaluation, dispatch.
+
+Conventions are MO-CDQN's (``mocdqn.evaluation``): at time t the accrued return is
+:math:`G_{acc,t} = \sum_{k<t} \gamma^k r_k`, the episode return is :math:`G = G_{acc,T}`, and
+the ESR of a policy is the mean of :math:`u(G)` over episodes on a fresh environment.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from ..envs import Task
+from ..oracle import exact_optimum, fraction_of_optimum
+from ..utilities import Utility
+
+#: ``act(obs, accrued float64 [d], t) -> action``: a policy as evaluation sees it.
+ActFn = Callable[[Any, np.ndarray, int], int]
+
+
+class Policy(Protocol):
+    """What a trained baseline hands back."""
+
+    def act(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0, greedy: bool = True,
+            rng: np.random.Generator | None = None) -> int: ...
+
+
+class Learner(Protocol):
+    """A baseline being trained: one environment step (and whatever updates it triggers) per call."""
+
+    policy: Policy
+
+    def env_step(self) -> dict | None: ...
+
+
+# ---------------------------------------------------------------------------------------- validation
+def check_range(owner: str, name: str, value: Any, lo: float, hi: float, lo_open: bool = False) -> None:
+    """Raise ValueError naming ``owner.name`` and the allowed range unless ``lo <(=) value <= hi``."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if lo_open else "["
+        raise ValueError(f"{owner}.{name}: must be in {bracket}{lo}, {hi}], got {value!r}")
+
+
+def check_int(owner: str, name: str, value: Any, lo: int = 1) -> None:
+    """Raise ValueError unless ``value`` is a whole number ``>= lo``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        raise ValueError(f"{owner}.{name}: must be a whole number >= {lo}, got {value!r}")
+
+
+def check_hidden(owner: str, value: Any) -> None:
+    """Hidden widths: a non-empty tuple of whole numbers in [1, 4096]."""
+    if (not isinstance(value, tuple) or not value
+            or any(isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= 4096 for h in value)):
+        raise ValueError(f"{owner}.hidden: must be a non-empty tuple of layer widths in [1, 4096], got {value!r}")
+
+
+# ------------------------------------------------------------------------------------------ features
+def return_scale(task: Task) -> torch.Tensor:
+    """float32 ``[d]``: the magnitude of the task's default grid per objective (accrued returns enter
+    networks divided by it, as in :class:`mocdqn.Agent`)."""
+    s = task.default_support()
+    return torch.tensor([max(abs(lo), abs(hi), 1e-6) for lo, hi in zip(s["v_min"], s["v_max"])], dtype=torch.float32)
+
+
+def n_inputs(task: Task) -> int:
+    """Width of :func:`features`: one-hot state, accrued return, t / horizon."""
+    return task.n_features + task.n_objectives + 1
+
+
+def features(task: Task, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray, scale: torch.Tensor) -> torch.Tensor:
+    """Network input ``[B, n_features + d + 1]`` from ``obs [B, ...]``, ``accrued [B, d]``, ``t [B]``."""
+    enc = torch.as_tensor(task.encode_batch(np.asarray(obs)), dtype=torch.float32)
+    acc = torch.as_tensor(np.asarray(accrued, dtype=np.float32)).reshape(len(enc), -1) / scale
+    tt = torch.as_tensor(np.asarray(t, dtype=np.float32)).reshape(-1, 1) / float(task.horizon)
+    return torch.cat([enc, acc, tt], dim=1)
+
+
+def legal_mask(task: Task, obs: np.ndarray) -> torch.Tensor | None:
+    """bool ``[B, A]`` legal actions at ``obs [B, ...]``, or None when the task has no action mask."""
+    return torch.as_tensor(task.legal_actions(np.asarray(obs))) if task.has_action_mask else None
+
+
+def masked_logits(logits: torch.Tensor, legal: torch.Tensor | None) -> torch.Tensor:
+    """``logits [B, A]`` with ``-inf`` at illegal actions (``legal [B, A]``; None: all legal)."""
+    return logits if legal is None else logits.masked_fill(~legal, float("-inf"))
+
+
+def mlp(n_in: int, hidden: Sequence[int], n_out: int, generator: torch.Generator) -> torch.nn.Sequential:
+    """ReLU MLP whose weights are drawn from ``generator`` (PyTorch's default uniform(+-1/sqrt(fan_in)))."""
+    layers: list[torch.nn.Module] = []
+    widths = [n_in, *hidden, n_out]
+    for i, (a, b) in enumerate(itertools.pairwise(widths)):
+        lin = torch.nn.Linear(a, b)
+        bound = 1.0 / math.sqrt(a)
+        with torch.no_grad():
+            lin.weight.copy_((torch.rand(b, a, generator=generator) * 2 - 1) * bound)
+            lin.bias.copy_((torch.rand(b, generator=generator) * 2 - 1) * bound)
+        layers.append(lin)
+        if i < len(widths) - 2:
+            layers.append(torch.nn.ReLU())
+    return torch.nn.Sequential(*layers)
+
+
+def sample_action(probs: torch.Tensor, rng: np.random.Generator) -> int:
+    """One draw from ``probs [A]`` (inverse CDF with a numpy generator, so seeds stay explicit)."""
+    cdf = probs.double().cumsum(0).numpy()
+    return int(min(np.searchsorted(cdf, rng.random() * cdf[-1], side="right"), len(cdf) - 1))
+
+
+# ---------------------------------------------------------------------------------------- evaluation
+def run_policy(task: Task, act: ActFn, episodes: int, seed: int) -> np.ndarray:
+    """Discounted episode returns ``[episodes, d]`` of ``act`` on a fresh environment
+    (``acc += gamma**t * r``, as :func:`mocdqn.evaluation.run_episodes`)."""
+    env = task.make_env()
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    out = np.zeros((episodes, task.n_objectives))
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        acc = np.zeros(task.n_objectives)
+        t, done = 0, False
+        while not done:
+            a = int(act(obs, acc.copy(), t))
+            obs, r, terminated, truncated, _ = env.step(a)
+            acc = acc + gamma ** t * np.asarray(r, dtype=np.float64)
+            t += 1
+            done = bool(terminated or truncated)
+        out[ep] = acc
+    env.close()
+    return out
+
+
+def evaluate_policy(task: Task, act: ActFn, utility: Utility, episodes: int, seed: int) -> tuple[float, tuple[float, ...]]:
+    """``(ESR, mean return)``: the mean of ``u(G)`` and of ``G`` over ``episodes`` clean episodes."""
+    returns = run_policy(task, act, episodes, seed)
+    esr = float(utility(torch.as_tensor(returns, dtype=torch.float64)).mean())
+    return esr, tuple(float(x) for x in returns.mean(0))
+
+
+# ------------------------------------------------------------------------------------------ dispatch
+@dataclass(frozen=True)
+class BaselineResult:
+    """A trained baseline: its greedy policy and the evaluations made during training.
+
+    ``rows``: one dict per evaluation, ``{"steps", "greedy_esr", "optimum", "fraction", "mean_return"}``.
+    Unpacks as ``policy, rows = train_baseline(...)``.
+    """
+
+    name: str
+    seed: int
+    steps: int
+    policy: Any
+    rows: list[dict] = field(default_factory=list)
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.policy, self.rows))
+
+    @property
+    def final(self) -> dict:
+        return self.rows[-1]
+
+
+BASELINES = ("eupg", "mocac", "nsw-q")
+
+
+def make_learner(name: str, task: Task, utility: Utility, steps: int, seed: int, config: Any = None) -> Learner:
+    """Build the named baseline's learner (``config`` None: its defaults)."""
+    key = name.strip().lower().replace("_", "-")
+    if key == "eupg":
+        from .eupg import EUPG, EUPGConfig
+        return EUPG(task, utility, config or EUPGConfig(), seed=seed)
+    if key == "mocac":
+        from .mocac import MOCAC, MOCACConfig
+        return MOCAC(task, utility, config or MOCACConfig(), seed=seed)
+    if key in ("nsw-q", "nsw-ql", "nsw-q-learning", "nswq"):
+        from .nsw_q import NSWQ, NSWQConfig
+        return NSWQ(task, utility, config or NSWQConfig(), seed=seed, total_steps=steps)
+    raise ValueError(f"name: unknown baseline {name!r}; allowed: {', '.join(BASELINES)}")
+
+
+def train_baseline(name: str, task: Task, utility: Utility, steps: int, seed: int, config: Any = None,
+                   on_eval: Callable[[dict], None] | None = None, eval_every: int | None = None,
+                   eval_episodes: int = 20) -> BaselineResult:
+    """Train a baseline for ``steps`` environment steps; evaluate its greedy policy every
+    ``eval_every`` steps (None: only at the end) and at the end, against the exact optimum.
+
+    Greedy evaluation uses one episode on deterministic tasks and ``eval_episodes`` otherwise.
+    """
+    check_int("train_baseline", "steps", steps)
+    if eval_every is not None:
+        check_int("train_baseline", "eval_every", eval_every)
+    learner = make_learner(name, task, utility, steps, seed, config)
+    optimum = float(exact_optimum(task, utility).value)
+    n_eval = 1 if task.deterministic else eval_episodes
+    rows: list[dict] = []
+
+    def evaluate(step: int) -> None:
+        esr, mean_return = evaluate_policy(task, lambda o, a, t: learner.policy.act(o, a, t, greedy=True),
+                                           utility, n_eval, seed=10_000 + seed)
+        row = {"steps": step, "greedy_esr": esr, "optimum": optimum,
+               "fraction": fraction_of_optimum(esr, optimum), "mean_return": list(mean_return)}
+        rows.append(row)
+        if on_eval is not None:
+            on_eval(row)
+
+    for step in range(1, steps + 1):
+        learner.env_step()
+        if eval_every is not None and step % eval_every == 0 and step != steps:
+            evaluate(step)
+    evaluate(steps)
+    return BaselineResult(name, seed, steps, learner.policy, rows)
+
+
+class ActorPolicy:
+    """A softmax policy network ``pi(a | s, G_acc, t)`` over the task's legal actions (EUPG's and MOCAC's actor)."""
+
+    def __init__(self, task: Task, hidden: Sequence[int], generator: torch.Generator):
+        self.task = task
+        self.scale = return_scale(task)
+        self.network = mlp(n_inputs(task), hidden, task.n_actions, generator)
+
+    def logits(self, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray) -> torch.Tensor:
+        """Masked logits ``[B, A]`` (illegal actions ``-inf``) at ``obs [B, ...]``, ``accrued [B, d]``, ``t [B]``."""
+        x = features(self.task, obs, accrued, t, self.scale)
+        return masked_logits(self.network(x), legal_mask(self.task, obs))
+
+    def probs(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0) -> np.ndarray:
+        """float64 ``[A]``: the action probabilities at one decision point."""
+        acc = np.zeros(self.task.n_objectives) if accrued is None else np.asarray(accrued, dtype=np.float64)
+        with torch.no_grad():
+            return torch.softmax(self.logits(np.asarray(obs)[None], acc[None], np.array([t])), -1)[0].double().numpy()
+
+    def act(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0, greedy: bool = True,
+            rng: np.random.Generator | None = None) -> int:
+        """The most probable action (ties: the first), or a draw from ``rng`` when ``greedy`` is False."""
+        p = self.probs(obs, accrued, t)
+        if greedy:
+            return int(np.argmax(p))
+        if rng is None:
+            raise ValueError("rng: a numpy Generator is needed to sample (greedy=False)")
+        return sample_action(torch.as_tensor(p), rng)
