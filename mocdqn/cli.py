@@ -136,8 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--steps", type=int, required=True, help="environment steps (> 0)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", required=True, help="checkpoint directory (created; config.json + safetensors + logs)")
-    tr.add_argument("--algo", default=None, choices=["mo-cdqn", "distributed"],
-                    help="mo-cdqn (one --utility) or distributed (one learner per --utility); default from the count")
+    tr.add_argument("--algo", default=None, choices=["mo-cdqn", "distributed", "eupg", "mocac", "nsw-q"],
+                    help="mo-cdqn (one --utility) or distributed (one learner per --utility), default from the "
+                         "count; or a baseline: eupg, mocac, nsw-q (one --utility; writes OUT/eval.csv and "
+                         "OUT/baseline.json, no checkpoint)")
     tr.add_argument("--v-min", help="support lower bounds, one per objective (default per environment)")
     tr.add_argument("--v-max", help="support upper bounds")
     tr.add_argument("--n-atoms", help="atoms per objective (>= 2)")
@@ -220,6 +222,10 @@ def cmd_train(args) -> int:
     algo = args.algo or ("distributed" if len(utilities) > 1 else "mo-cdqn")
     if algo == "mo-cdqn" and len(utilities) != 1:
         raise CLIError(f"utility: --algo mo-cdqn trains one utility, got {len(utilities)}; use --algo distributed")
+    if algo in BASELINES:
+        if len(utilities) != 1:
+            raise CLIError(f"utility: --algo {algo} trains one utility, got {len(utilities)}")
+        return _train_baseline(args, task, utilities[0], algo)
     config = _config_from_args(args, task)
     support = _support_from_args(args, task)
     if args.tensorboard:
@@ -252,6 +258,43 @@ def cmd_train(args) -> int:
               f"optimum {ev.optimum:.4f}, fraction {ev.fraction_greedy:.4f}")
     print(f"checkpoint: {args.out} ({result.agent.steps} steps)")
     return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+BASELINES = ("eupg", "mocac", "nsw-q")
+
+
+def _train_baseline(args, task, u, algo: str) -> int:
+    """A baseline run: the same environments, utilities and evaluation against the exact optimum."""
+    import csv
+
+    from .baselines.common import train_baseline
+
+    eval_every = getattr(args, "hp_eval_every", None) or 1000
+    out = Path(args.out) if args.out else None
+
+    def on_eval(row: dict) -> None:
+        print(f"step {row['steps']}: greedy ESR {row['greedy_esr']:.4f} ({row['fraction']:.4f} of the optimum "
+              f"{row['optimum']:.4f})", flush=True)
+
+    result = train_baseline(algo, task, u, args.steps, args.seed, on_eval=on_eval, eval_every=eval_every)
+    if out is not None:
+        from .checkpoint import atomic_write_bytes
+
+        names = list(task.objective_names)
+        lines = [["steps", "greedy_esr", "optimum", "fraction", *[f"greedy_return/{n}" for n in names]]]
+        lines += [[r["steps"], r["greedy_esr"], r["optimum"], r["fraction"], *r["mean_return"]] for r in result.rows]
+        import io
+
+        buf = io.StringIO()
+        csv.writer(buf).writerows(lines)
+        atomic_write_bytes(out / "eval.csv", buf.getvalue().encode())
+        summary = {"algorithm": algo, "task": task.to_json(), "utility": u.to_json(), "steps": args.steps,
+                   "seed": args.seed, "evaluations": result.rows}
+        atomic_write_bytes(out / "baseline.json", (json.dumps(summary, indent=2) + "\n").encode())
+    last = result.rows[-1]
+    print(f"{algo} [{u.spec}]: greedy ESR {last['greedy_esr']:.4f}, optimum {last['optimum']:.4f}, "
+          f"fraction {last['fraction']:.4f}" + (f"; logs in {out}" if out else ""))
+    return 0
 
 
 def cmd_evaluate(args) -> int:

@@ -188,3 +188,20 @@ def test_export_drops_the_target_network_and_keeps_the_agent(capsys, tmp_path):
     # refusing to overwrite another checkpoint
     code, _, err = run_main(capsys, "export", str(src), str(out))
     assert code == 2 and "out:" in err
+
+
+def test_train_a_baseline_through_the_cli(capsys, tmp_path):
+    """--algo nsw-q: same environments, utilities and evaluation against the exact optimum; on the
+    toy NSW-Q-learning optimises the welfare of the expected return and ends on a1 (ESR 11 of 15)."""
+    code, text, _ = run_main(capsys, "train", "toy", "--utility", "product", "--algo", "nsw-q", "--steps", "2000",
+                             "--eval-every", "500", "--out", str(tmp_path))
+    assert code == 0
+    rows = (tmp_path / "eval.csv").read_text().splitlines()
+    assert rows[0] == "steps,greedy_esr,optimum,fraction,greedy_return/r0,greedy_return/r1"
+    assert [r.split(",")[0] for r in rows[1:]] == ["500", "1000", "1500", "2000"]
+    summary = json.loads((tmp_path / "baseline.json").read_text())
+    assert summary["algorithm"] == "nsw-q" and summary["evaluations"][-1]["greedy_esr"] == pytest.approx(11.0)
+    assert "fraction 0.7333" in text
+    code, _, err = run_main(capsys, "train", "toy", "--utility", "product", "--utility", "max", "--algo", "eupg",
+                            "--steps", "10", "--out", str(tmp_path / "x"))
+    assert code == 2 and "utility:" in err
