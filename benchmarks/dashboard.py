@@ -16,6 +16,9 @@ Modes:
              "1st" is the very first request with the edited utility: it solves the exact oracle
              and walks the greedy rollouts of every listed state in one batch (see
              app.services.distribution.prefetch_decisions); it is in the p50/p95 too
+  drag       a slider being dragged: every request a new parameter value (DST deadline
+             15.00, 15.02, ...; Fruit-Tree GGI weights), at the start state, caches cold for each
+             value (a new utility every time: the oracle re-solves, the greedy rollout is re-walked)
   uncached   the straightforward alternative: a fresh exact oracle (and rollout) per request
 """
 from __future__ import annotations
@@ -121,7 +124,12 @@ def main() -> None:
     rows = []
     with http_client(app, args.live) as client:
         svc = app.state.distributions
-        for agent_id, _, _, _, _, edited in cases:
+        drags = {
+        "dst-deadlines": lambda i: {"name": "dst-debt", "params": {"debt": 20, "deadline": 15 + 0.02 * i}},
+        "fruit-tree-3-product": lambda i: f"ggi:w={0.5 + 0.002 * i:.3f},0.3,{0.2 - 0.0009 * i:.4f}",
+        "fruit-tree-3-9261-atoms": lambda i: f"ggi:w={0.5 + 0.002 * i:.3f},0.3,{0.2 - 0.0009 * i:.4f}",
+    }
+    for agent_id, _, _, _, _, edited in cases:
             info = next(a for a in client.get("/api/agents").json() if a["id"] == agent_id)
             states = [s for s in client.get(f"/api/agents/{agent_id}/states").json()["states"] if not s["terminal"]]
             rng = random.Random(args.seed)
@@ -151,13 +159,16 @@ def main() -> None:
                 if key not in seen:
                     seen.add(key)
                     first.append(dt)
+            start = next(s for s in states if s["t"] == 0)
+            drag = [timed({"state": start["state"], "accrued": start["accrued"], "t": 0, "utility": drags[agent_id](i)})
+                    for i in range(args.requests)]
             uncached = []
             svc.caching = False                      # a fresh exact oracle and rollout per request
             for body in bodies[: args.uncached_requests]:
                 uncached.append(timed(body))
             svc.caching = True
             answered = client.post(url, json=bodies[0]).json()["answered_by"]
-            rows.append((agent_id, sources[agent_id], K, info["n_actions"], answered, cached, first, uncached))
+            rows.append((agent_id, sources[agent_id], K, info["n_actions"], answered, cached, first, drag, uncached))
 
     import os
 
@@ -165,10 +176,11 @@ def main() -> None:
     print(f"POST /api/agents/{{id}}/distribution, edited utility, 1 torch thread, {'live uvicorn' if args.live else 'TestClient'} (ms); "
           f"load average {load} on {os.cpu_count()} cores")
     print(f"{'agent':<26}{'K':>7}{'A':>3}  {'answered_by':<16}{'1st':>7}{'cached p50':>11}{'p95':>8}  "
-          f"{'first-visit p50':>16}{'p95':>8}  {'uncached p50':>13}{'p95':>8}  n")
-    for agent_id, source, K, A, answered, cached, first, uncached in rows:
+          f"{'first-visit p50':>16}{'p95':>8}  {'drag p50':>9}{'p95':>8}  {'uncached p50':>13}{'p95':>8}  n")
+    for agent_id, source, K, A, answered, cached, first, drag, uncached in rows:
         print(f"{agent_id:<26}{K:>7}{A:>3}  {answered:<16}{cached[0]:>7.0f}{statistics.median(cached):>11.1f}{percentile(cached, 95):>8.1f}  "
               f"{statistics.median(first):>16.1f}{percentile(first, 95):>8.1f}  "
+              f"{statistics.median(drag):>9.1f}{percentile(drag, 95):>8.1f}  "
               f"{statistics.median(uncached):>13.1f}{percentile(uncached, 95):>8.1f}  "
               f"{len(cached)}/{len(first)}/{len(uncached)} ({source})")
     shutil.rmtree(scratch, ignore_errors=True)
