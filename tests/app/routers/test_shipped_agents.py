@@ -62,10 +62,6 @@ def test_shipped_fruit_tree_agents_are_optimal_for_every_learner(shipped_client,
         assert body["rollout"]["utility"] == pytest.approx(body["optimum"]["value"], rel=1e-6), learner
 
 
-@pytest.mark.xfail(strict=True, reason="known shortfall of the shipped dst-deadlines (seed 0, 100k shared steps): "
-                   "the deadline-16 and -17 learners settle on treasure 20.3 where the oracle says 22.4 "
-                   "(benchmarks/dst_family.py); strict, so a retrained agent that gets it right turns this red "
-                   "until the mark is removed")
 def test_shipped_dst_agent_moves_to_the_oracle_treasure_when_the_deadline_moves(shipped_client):
     """The issue's example: deadline 19 -> treasure 23.7, deadline 17 -> treasure 22.4, as the oracle says."""
     if not (REPO / "agents" / "dst-deadlines" / "config.json").is_file():
