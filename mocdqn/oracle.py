@@ -20,7 +20,7 @@ Ties between actions (within a relative 1e-9) go to the lowest action index.
 from __future__ import annotations
 
 import math
-from collections import defaultdict
+from collections import OrderedDict, defaultdict
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, Optional
@@ -239,7 +239,7 @@ def _argmax(q: np.ndarray) -> int:
 
 
 _MODELS: dict[str, dict] = {}
-_GRAPHS: "OrderedDict[tuple, _Graph]" = None  # type: ignore[assignment]
+_GRAPHS: "OrderedDict[tuple, _Graph]" = OrderedDict()
 _GRAPH_CACHE_SIZE = 64
 
 
@@ -320,8 +320,9 @@ class _Graph:
         self._layers = []
         for t_ in sorted(set(node_t.tolist()), reverse=True):
             sel = e[e[:, 5] == t_]
-            self._layers.append((sel[:, 0].astype(np.int64), sel[:, 1].astype(np.int64), sel[:, 2],
-                                 sel[:, 3].astype(bool), sel[:, 4].astype(np.int64)))
+            node = sel[:, 0].astype(np.int64)
+            self._layers.append((node, sel[:, 1].astype(np.int64), sel[:, 2], sel[:, 3].astype(bool),
+                                 sel[:, 4].astype(np.int64), np.unique(node)))
 
     def backward(self, leaf_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Q of every node and action under the best and under the worst policy, ``[N, A]`` each."""
@@ -330,13 +331,12 @@ class _Graph:
         q_worst = np.zeros((n, self.n_actions))
         v_best = np.zeros(n)
         v_worst = np.zeros(n)
-        for node, action, prob, ends, target in self._layers:
+        for node, action, prob, ends, target, layer in self._layers:
             leaf_v = leaf_values[np.where(ends, target, 0)] if len(leaf_values) else 0.0
             hi = prob * np.where(ends, leaf_v, v_best[np.where(ends, 0, target)])
             lo = prob * np.where(ends, leaf_v, v_worst[np.where(ends, 0, target)])
             np.add.at(q_best, (node, action), hi)
             np.add.at(q_worst, (node, action), lo)
-            layer = np.unique(node)
             v_best[layer] = q_best[layer].max(1)
             v_worst[layer] = q_worst[layer].min(1)
         return q_best, q_worst
@@ -364,11 +364,6 @@ class _Table:
 
 
 def _graph(task: Task, root: _NodeKey, root_acc: tuple[float, ...], decimals: int) -> _Graph:
-    global _GRAPHS
-    from collections import OrderedDict
-
-    if _GRAPHS is None:
-        _GRAPHS = OrderedDict()
     key = (_task_key(task), root, decimals)
     graph = _GRAPHS.get(key)
     if graph is None:

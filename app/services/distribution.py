@@ -16,7 +16,6 @@ import numpy as np
 import torch
 
 import mocdqn
-from mocdqn.agent import translated_atoms
 from mocdqn.oracle import Oracle
 from mocdqn.utilities import UtilityError
 
@@ -202,14 +201,8 @@ def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, 
         a = decisions.get(key) if decisions is not None else None
         if a is None:
             obs = np.asarray(task.observation(state))[None]
-            with torch.inference_mode():
-                x = agent.features(obs, acc[None].astype(np.float32), np.array([t]))
-                p = agent.probs(x, learner=learner)[0]                                         # [A, K]
-                ret = translated_atoms(agent.atoms, torch.as_tensor(acc, dtype=torch.float32)[None],
-                                       torch.tensor([t]), agent.gamma)[0]                      # [K, d]
-                scores = (p @ utility(ret).to(p.dtype)).double().numpy()
-            legal = task.legal_actions(obs)[0]
-            a = int(np.argmax(np.where(legal, scores, -np.inf)))
+            # Agent.scores: the same scoring as return_distribution (illegal actions at -inf)
+            a = int(torch.argmax(agent.scores(obs, acc[None], np.array([t]), utilities=[utility], learner=learner)[0]))
             if decisions is not None:
                 decisions.put(key, a)
         prob, nxt, reward, ended = max(task.transitions(state, a), key=lambda o: o[0])
@@ -253,13 +246,8 @@ def prefetch_decisions(entry: AgentEntry, utility: mocdqn.Utility, learner: int,
             obs = np.stack([np.asarray(task.observation(w[0])) for _, w in chunk])
             acc = np.stack([w[1] for _, w in chunk])
             ts = np.array([w[2] for _, w in chunk])
-            with torch.inference_mode():
-                p = agent.probs(agent.features(obs, acc.astype(np.float32), ts), learner=learner)     # [B, A, K]
-                ret = translated_atoms(agent.atoms, torch.as_tensor(acc, dtype=torch.float32), torch.as_tensor(ts),
-                                       agent.gamma)                                                  # [B, K, d]
-                scores = torch.einsum("bak,bk->ba", p, utility(ret).to(p.dtype)).double().numpy()
-            legal = task.legal_actions(obs)
-            for (k, _), a in zip(chunk, np.argmax(np.where(legal, scores, -np.inf), axis=1)):
+            scores = agent.scores(obs, acc, ts, utilities=[utility], learner=learner)                # [B, A]
+            for (k, _), a in zip(chunk, torch.argmax(scores, dim=1).tolist()):
                 decisions.put(k, int(a))
             rows += len(chunk)
         following = {}
