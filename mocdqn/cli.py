@@ -16,6 +16,7 @@ import dataclasses
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -31,10 +32,11 @@ def _known_errors() -> tuple[type[BaseException], ...]:
     from .checkpoint import CheckpointError
     from .config import ConfigError
     from .envs import TaskError
+    from .reproduce import ReproduceError
     from .support import SupportError
     from .utilities import UtilityError
 
-    return (CLIError, CheckpointError, ConfigError, TaskError, SupportError, UtilityError)
+    return (CLIError, CheckpointError, ConfigError, ReproduceError, TaskError, SupportError, UtilityError)
 
 
 def _floats(name: str, text: str | None) -> list[float] | None:
@@ -181,6 +183,17 @@ def build_parser() -> argparse.ArgumentParser:
                                         "timeline and logs), e.g. to ship it")
     exp.add_argument("dir", help="checkpoint directory to read")
     exp.add_argument("out", help="directory to write (created; must not hold another checkpoint)")
+
+    rep = sub.add_parser("reproduce", help="the paper's experiments (Fig. 2, Fig. 3a-c, Table 1) as a resumable "
+                                           "sweep, judged against the exact optimum")
+    rep.add_argument("experiment", help="fig2, fig3a, fig3b, fig3c, table1 or all")
+    rep.add_argument("--seeds", type=int, default=None, help="seeds per setting (default: the paper's protocol)")
+    rep.add_argument("--quick", action="store_true", help="scaled-down budgets and seeds (all: about ten minutes)")
+    rep.add_argument("--jobs", type=int, default=None, help="runs at a time, one core each (default: the cores)")
+    rep.add_argument("--backend", default="local", help="local (process pool) or ray")
+    rep.add_argument("--address", default=None, help="ray cluster address (default: start a local Ray instance)")
+    rep.add_argument("--out", default="results", help="output folder (default results; rerun to resume)")
+    rep.add_argument("--list", action="store_true", help="print the planned runs and which are stored, run nothing")
 
     srv = sub.add_parser("serve", help="start the dashboard (HTTP API + viser 3-D view)")
     srv.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, loopback)")
@@ -473,8 +486,43 @@ def cmd_serve(args) -> int:
     return run(settings)
 
 
+def cmd_reproduce(args) -> int:
+    import os
+
+    from .reproduce import load_result, plan, run_sweep
+
+    specs = plan(args.experiment, seeds=args.seeds, quick=args.quick)
+    out = Path(args.out)
+    if args.list:
+        for s in specs:
+            state = "stored" if load_result(out, s) is not None else "to run"
+            print(f"{s.run_id:<45} {s.env:<18} {s.steps:>9,} steps  {state}")
+        return 0
+    jobs = args.jobs if args.jobs is not None else max(1, min(os.cpu_count() or 1, len(specs)))
+    t0 = time.perf_counter()
+
+    def on_result(spec, res):
+        print(f"  done {spec.run_id} ({res['wall_s']:.0f} s)", flush=True)
+
+    n_stored = sum(load_result(out, s) is not None for s in specs)
+    print(f"reproduce {args.experiment}{' --quick' if args.quick else ''}: {len(specs)} runs "
+          f"({n_stored} already stored in {out}), {jobs} at a time on the {args.backend} backend", flush=True)
+    rep = run_sweep(specs, out, jobs=jobs, backend=args.backend, address=args.address, on_result=on_result)
+    for run_id, why in rep.failed.items():
+        print(f"  FAILED {run_id}: {why}", file=sys.stderr)
+    for p in rep.outputs:
+        print(f"wrote {p}")
+    table = out / "table1" / "table1.md"
+    if table in rep.outputs:
+        print(table.read_text())
+    print(f"{len(rep.executed)} run(s) executed, {len(rep.skipped)} reused, {len(rep.failed)} failed, "
+          f"{time.perf_counter() - t0:.0f} s")
+    return 1 if rep.failed else 0
+
+
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "optimum": cmd_optimum, "inspect": cmd_inspect,
-            "figure2": cmd_figure2, "demo": cmd_demo, "export": cmd_export, "serve": cmd_serve}
+            "figure2": cmd_figure2, "demo": cmd_demo, "export": cmd_export, "serve": cmd_serve,
+            "reproduce": cmd_reproduce}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,573 @@
+"""``mocdqn reproduce``: the paper's experiments (Sec. 5.3) as resumable sweeps of independent runs.
+
+    mocdqn reproduce table1 --seeds 5 --jobs 2 --out results
+    mocdqn reproduce all --quick                       # about ten minutes on two cores
+    mocdqn reproduce fig3c --backend ray --address auto
+
+An experiment is a list of :class:`RunSpec` (one algorithm, task, utility set, budget and
+seed each; :func:`plan`). A run is a pure function of its spec (:func:`execute`), so the
+same sweep runs in a local process pool or as Ray tasks, and its result is written by the
+driver, atomically, to ``OUT/runs/<run id>.json`` as soon as it arrives. A restarted sweep
+skips every run whose result file exists for the same spec: an interrupted sweep restarts
+only the unfinished runs. When an experiment's runs are all present the driver writes its
+outputs (:func:`report`): the learning curves as CSV, the figures as PNG and SVG (median and
+quartile bands over seeds, the exact optimum as a dashed line), Table 1 as Markdown with
+an exact-optimum column, and a ``summary.json``.
+
+Every score is the greedy policy's ESR on a fresh environment, judged against the exact
+optimum of its utility (:mod:`mocdqn.oracle`), never against the paper's numbers.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import statistics
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from .experiments import TABLE1_UTILITIES
+
+EXPERIMENTS = ("fig2", "fig3a", "fig3b", "fig3c", "table1")
+BACKENDS = ("local", "ray")
+ALGORITHMS = ("mo-cdqn", "distributed", "eupg", "mocac", "nsw-q")
+#: Legend names, in the order the figures and tables list them.
+LABELS = {"distributed": "Distributed MO-CDQN", "mo-cdqn": "MO-CDQN", "eupg": "EUPG", "mocac": "MOCAC",
+          "nsw-q": "NSW-Q-learning"}
+RESULT_VERSION = 1
+
+TOY_UTILITY = "product"                          # Sec. 5.3.1
+DST_UTILITY = "dst-debt:debt=20,deadline=19"     # Sec. 5.3.2 (READING-NOTES items 9-10)
+FT3_UTILITY = "product"                          # Sec. 5.3.2, objectives 0, 1, 2
+
+
+class ReproduceError(ValueError):
+    """A bad argument of ``reproduce``; the message names it and what is allowed."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of a sweep: everything :func:`execute` needs, JSON-serialisable."""
+
+    experiment: str
+    algo: str
+    env: str
+    utilities: tuple[str, ...]
+    steps: int
+    seed: int
+    eval_every: int
+    eval_episodes: int
+    task: dict = field(default_factory=dict)
+    #: which learner's / utility's tag names the run (table1's single-policy runs: u1..u5)
+    tag: str = ""
+
+    @property
+    def run_id(self) -> str:
+        tag = f"-{self.tag}" if self.tag else ""
+        return f"{self.experiment}/{self.algo}{tag}/seed-{self.seed}"
+
+    def to_json(self) -> dict:
+        out = asdict(self)
+        out["utilities"] = list(self.utilities)
+        return out
+
+    @classmethod
+    def from_json(cls, data: dict) -> "RunSpec":
+        data = dict(data)
+        data["utilities"] = tuple(data["utilities"])
+        return cls(**data)
+
+    def key(self) -> str:
+        """A digest of the spec: a stored result is reused only for exactly this spec."""
+        return hashlib.sha256(json.dumps(self.to_json(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+# ------------------------------------------------------------------------------------------ protocols
+#: Budgets per experiment: (full, quick). Steps are environment steps.
+PROTOCOLS: dict[str, dict[str, Any]] = {
+    # Sec. 5.3.1: 1,250 two-step episodes, the average scalarised return recorded after every episode
+    "fig2": {"full": dict(seeds=1, steps=2_500), "quick": dict(seeds=1, steps=2_500)},
+    "fig3a": {"full": dict(seeds=5, steps=2_500, eval_every=2, eval_episodes=50),
+              "quick": dict(seeds=2, steps=2_500, eval_every=50, eval_episodes=50)},
+    # Sec. 5.3.2 DST: MO-CDQN 100k, baselines 200k, evaluation every 1k
+    "fig3b": {"full": dict(seeds=5, steps=100_000, baseline_steps=200_000, eval_every=1_000, eval_episodes=5),
+              "quick": dict(seeds=2, steps=25_000, baseline_steps=50_000, eval_every=2_500, eval_episodes=5)},
+    # Sec. 5.3.2 Fruit-Tree: MO-CDQN 500k, baselines 1M, evaluation every 5k over 100 episodes, 11 seeds
+    "fig3c": {"full": dict(seeds=11, steps=500_000, baseline_steps=1_000_000, eval_every=5_000, eval_episodes=100),
+              "quick": dict(seeds=2, steps=20_000, baseline_steps=40_000, eval_every=2_500, eval_episodes=20)},
+    # Sec. 5.3.3: single-policy 500k per utility, distributed 500k in all, on-policy baselines 1M, 5 repeats
+    "table1": {"full": dict(seeds=5, steps=500_000, baseline_steps=1_000_000, eval_every=5_000, eval_episodes=10),
+               "quick": dict(seeds=1, steps=25_000, baseline_steps=25_000, eval_every=5_000, eval_episodes=10)},
+}
+
+
+def plan(experiment: str, *, seeds: int | None = None, quick: bool = False) -> list[RunSpec]:
+    """The runs of one experiment (or of ``"all"``) under the paper's protocol, or scaled down."""
+    if experiment == "all":
+        return [r for e in EXPERIMENTS for r in plan(e, seeds=seeds, quick=quick)]
+    if experiment not in PROTOCOLS:
+        raise ReproduceError(f"experiment: unknown {experiment!r}; allowed: {', '.join(EXPERIMENTS)}, all")
+    if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= 100):
+        raise ReproduceError(f"seeds: must be a whole number in [1, 100], got {seeds!r}")
+    p = PROTOCOLS[experiment]["quick" if quick else "full"]
+    n = seeds or p["seeds"]
+    runs: list[RunSpec] = []
+
+    def add(algo, env, utilities, steps, task=None, tag="", eval_every=None, eval_episodes=None):
+        for s in range(n):
+            runs.append(RunSpec(experiment, algo, env, tuple(utilities), steps, s,
+                                eval_every or p.get("eval_every", steps), eval_episodes or p.get("eval_episodes", 50),
+                                dict(task or {}), tag))
+
+    if experiment == "fig2":
+        add("mo-cdqn", "toy", [TOY_UTILITY], p["steps"], eval_every=p["steps"], eval_episodes=50)
+    elif experiment == "fig3a":
+        for algo in ("mo-cdqn", "mocac", "eupg", "nsw-q"):
+            add(algo, "toy", [TOY_UTILITY], p["steps"])
+    elif experiment == "fig3b":
+        add("mo-cdqn", "deep-sea-treasure", [DST_UTILITY], p["steps"])
+        for algo in ("mocac", "eupg"):
+            add(algo, "deep-sea-treasure", [DST_UTILITY], p["baseline_steps"])
+    elif experiment == "fig3c":
+        task = {"objectives": [0, 1, 2]}
+        add("mo-cdqn", "fruit-tree", [FT3_UTILITY], p["steps"], task)
+        for algo in ("mocac", "eupg"):
+            add(algo, "fruit-tree", [FT3_UTILITY], p["baseline_steps"], task)
+    elif experiment == "table1":
+        task = {"objectives": [0, 1]}
+        add("distributed", "fruit-tree", TABLE1_UTILITIES, p["steps"], task)
+        for i, u in enumerate(TABLE1_UTILITIES, start=1):
+            add("mo-cdqn", "fruit-tree", [u], p["steps"], task, tag=f"u{i}")
+            for algo in ("eupg", "mocac"):
+                add(algo, "fruit-tree", [u], p["baseline_steps"], task, tag=f"u{i}")
+    return runs
+
+
+# ------------------------------------------------------------------------------------------- one run
+def execute(spec_json: dict) -> dict:
+    """Run one spec (in whatever process or Ray worker it lands) and return its result as JSON.
+
+    One torch thread: the sweep runs one run per core. The result holds the learning curve
+    (``[{"steps", "learner", "utility", "greedy_esr", "optimum", "fraction"}]``), the final
+    evaluation, the greedy first action at the start state, and for MO-CDQN agents on two
+    objectives the learned distribution per action at the start state (Figure 2).
+    """
+    import numpy as np
+    import torch
+
+    torch.set_num_threads(1)
+    from .config import default_config
+    from .envs import make_task
+    from .utilities import utility as make_utility
+
+    spec = RunSpec.from_json(spec_json)
+    task = make_task(spec.env, **spec.task)
+    utilities = [make_utility(u, n_objectives=task.n_objectives) for u in spec.utilities]
+    curve: list[dict] = []
+    t0 = time.perf_counter()
+    start_obs = task.observation(task.initial_state())
+    out: dict[str, Any] = {"version": RESULT_VERSION, "spec": spec.to_json(), "key": spec.key()}
+    if spec.algo in ("mo-cdqn", "distributed"):
+        from .training import train_run
+
+        config = default_config(task.name, eval_every=spec.eval_every, eval_episodes=spec.eval_episodes)
+
+        def on_eval(step, evs):
+            for e in evs:
+                curve.append({"steps": step, "learner": e.learner, "utility": e.utility, "greedy_esr": e.greedy.esr,
+                              "optimum": e.optimum, "fraction": e.fraction_greedy})
+
+        result = train_run(task, utilities, steps=spec.steps, seed=spec.seed, config=config, on_eval=on_eval)
+        agent = result.agent
+        out["first_action"] = [int(agent.act(start_obs, None, 0, greedy=True, learner=m)) for m in range(agent.n_learners)]
+        if task.n_objectives == 2:
+            dists = []
+            for m in range(agent.n_learners):
+                d = agent.return_distribution(start_obs, None, 0, learner=m)
+                dists.append({"learner": m, "utility": d.utility.spec, "greedy_action": d.greedy_action,
+                              "action_names": list(d.action_names), "objective_names": list(d.objective_names),
+                              "axes": [agent.support.axis(j).tolist() for j in range(2)],
+                              "grids": [d.marginal(a, (0, 1)).tolist() for a in range(d.probs.shape[0])],
+                              "expected_return": d.expected_return.tolist(),
+                              "expected_utility": d.expected_utility.tolist()})
+            out["distributions"] = dists
+    elif spec.algo in ("eupg", "mocac", "nsw-q"):
+        from .baselines.common import train_baseline
+
+        def on_row(row):
+            curve.append({"steps": row["steps"], "learner": 0, "utility": utilities[0].spec,
+                          "greedy_esr": row["greedy_esr"], "optimum": row["optimum"], "fraction": row["fraction"]})
+
+        res = train_baseline(spec.algo, task, utilities[0], spec.steps, spec.seed, on_eval=on_row,
+                             eval_every=spec.eval_every, eval_episodes=spec.eval_episodes)
+        out["first_action"] = [int(res.policy.act(start_obs, np.zeros(task.n_objectives), 0, greedy=True))]
+    else:
+        raise ReproduceError(f"algo: unknown {spec.algo!r}; allowed: {', '.join(ALGORITHMS)}")
+    out["curve"] = curve
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+# -------------------------------------------------------------------------------------------- sweeps
+@dataclass
+class SweepReport:
+    executed: list[str]
+    skipped: list[str]
+    failed: dict[str, str]
+    outputs: list[Path]
+    wall_s: float
+
+
+def result_path(out: Path, spec: RunSpec) -> Path:
+    return out / "runs" / f"{spec.run_id}.json"
+
+
+def load_result(out: Path, spec: RunSpec) -> dict | None:
+    """The stored result of ``spec``, or None if missing, unreadable or for another spec."""
+    path = result_path(out, spec)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("key") != spec.key() or data.get("version") != RESULT_VERSION:
+        return None
+    return data
+
+
+def _write_result(out: Path, spec: RunSpec, result: dict) -> None:
+    from .checkpoint import atomic_write_bytes
+
+    path = result_path(out, spec)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, (json.dumps(result) + "\n").encode())
+
+
+def _local_backend(specs: list[RunSpec], jobs: int) -> Iterable[tuple[RunSpec, dict | BaseException]]:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    if jobs == 1:
+        for s in specs:
+            try:
+                yield s, execute(s.to_json())
+            except Exception as exc:  # noqa: BLE001 - reported per run, the sweep goes on
+                yield s, exc
+        return
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(execute, s.to_json()): s for s in specs}
+        try:
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                yield futures[fut], (exc if exc is not None else fut.result())
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()  # Ctrl-C: stop the runs in flight; finished ones are already on disk
+            raise
+
+
+def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None) -> Iterable[tuple[RunSpec, dict | BaseException]]:
+    try:
+        import ray
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise ReproduceError("backend: 'ray' needs the ray extra: pip install 'mocdqn[ray]'") from exc
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        # one CPU per run: the run itself uses one torch thread
+        remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+        pending = {remote.remote(s.to_json()): s for s in specs}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            ref = done[0]
+            s = pending.pop(ref)
+            try:
+                yield s, ray.get(ref)
+            except Exception as exc:  # noqa: BLE001
+                yield s, exc
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backend: str = "local",
+              address: str | None = None, on_result: Callable[[RunSpec, dict], None] | None = None,
+              write_reports: bool = True) -> SweepReport:
+    """Run every spec without a stored result, store each result as it arrives, then write reports."""
+    if backend not in BACKENDS:
+        raise ReproduceError(f"backend: unknown {backend!r}; allowed: {', '.join(BACKENDS)}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
+        raise ReproduceError(f"jobs: must be a whole number in [1, 256], got {jobs!r}")
+    if address is not None and backend != "ray":
+        raise ReproduceError("address: only the ray backend takes an address")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    todo = [s for s in specs if load_result(out, s) is None]
+    skipped = [s.run_id for s in specs if s not in todo]
+    executed, failed = [], {}
+    stream = _local_backend(todo, jobs) if backend == "local" else _ray_backend(todo, jobs, address)
+    for spec, res in stream:
+        if isinstance(res, BaseException):
+            failed[spec.run_id] = f"{type(res).__name__}: {res}"
+            continue
+        _write_result(out, spec, res)
+        executed.append(spec.run_id)
+        if on_result is not None:
+            on_result(spec, res)
+    outputs = report(specs, out) if write_reports else []
+    return SweepReport(executed, skipped, failed, outputs, time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------------------------------- reports
+def _quantiles(xs: list[float]) -> tuple[float, float, float]:
+    xs = sorted(xs)
+    if len(xs) == 1:
+        return xs[0], xs[0], xs[0]
+    q = statistics.quantiles(xs, n=4, method="inclusive")
+    return q[0], statistics.median(xs), q[2]
+
+
+def curve_table(results: list[dict]) -> dict[tuple[str, str], dict[int, list[float]]]:
+    """``{(algo, utility): {step: [greedy ESR of every seed]}}``."""
+    table: dict[tuple[str, str], dict[int, list[float]]] = {}
+    for r in results:
+        algo = r["spec"]["algo"]
+        for row in r["curve"]:
+            table.setdefault((algo, row["utility"]), {}).setdefault(int(row["steps"]), []).append(float(row["greedy_esr"]))
+    return table
+
+
+def first_step_at(result: dict, fraction: float = 0.99) -> int | None:
+    """The first evaluation step at which every learner of a run is at ``fraction`` of its optimum."""
+    by_step: dict[int, list[float]] = {}
+    for row in result["curve"]:
+        by_step.setdefault(int(row["steps"]), []).append(float(row["fraction"]))
+    return next((s for s in sorted(by_step) if min(by_step[s]) >= fraction), None)
+
+
+def _median_first_step(results: list[dict], fraction: float = 0.99) -> int | None:
+    """The first step at which the median over seeds of the worst learner's fraction reaches ``fraction``."""
+    by_step: dict[int, list[float]] = {}
+    for r in results:
+        worst: dict[int, float] = {}
+        for row in r["curve"]:
+            s = int(row["steps"])
+            worst[s] = min(worst.get(s, math.inf), float(row["fraction"]))
+        for s, f in worst.items():
+            by_step.setdefault(s, []).append(f)
+    n = len(results)
+    return next((s for s in sorted(by_step) if len(by_step[s]) == n and statistics.median(by_step[s]) >= fraction), None)
+
+
+def _write_csv(path: Path, results: list[dict]) -> Path:
+    from .checkpoint import atomic_write_bytes
+
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["experiment", "algo", "tag", "seed", "steps", "learner", "utility", "greedy_esr", "optimum", "fraction"])
+    for r in sorted(results, key=lambda r: (r["spec"]["algo"], r["spec"]["tag"], r["spec"]["seed"])):
+        sp = r["spec"]
+        for row in r["curve"]:
+            w.writerow([sp["experiment"], sp["algo"], sp["tag"], sp["seed"], row["steps"], row["learner"], row["utility"],
+                        repr(float(row["greedy_esr"])), repr(float(row["optimum"])), repr(float(row["fraction"]))])
+    atomic_write_bytes(path, buf.getvalue().encode())
+    return path
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save_figure(fig, stem: Path) -> list[Path]:
+    from .checkpoint import atomic_write_bytes
+
+    paths = []
+    for ext in ("png", "svg"):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, dpi=150)
+        atomic_write_bytes(stem.with_suffix(f".{ext}"), buf.getvalue())
+        paths.append(stem.with_suffix(f".{ext}"))
+    return paths
+
+
+_TITLES = {"fig3a": "(a) toy MO-MDP, product", "fig3b": "(b) Deep-Sea-Treasure, debt 20 / deadline 19",
+           "fig3c": "(c) Fruit-Tree, 3 objectives, product"}
+
+
+def _plot_curves(ax, results: list[dict], title: str) -> None:
+    table = curve_table(results)
+    optimum = results[0]["curve"][-1]["optimum"] if results[0]["curve"] else None
+    for algo in LABELS:
+        for (a, _u), by_step in table.items():
+            if a != algo:
+                continue
+            steps = sorted(by_step)
+            q = [_quantiles(by_step[s]) for s in steps]
+            line, = ax.plot(steps, [m for _, m, _ in q], label=LABELS[algo], lw=1.5)
+            ax.fill_between(steps, [lo for lo, _, _ in q], [hi for _, _, hi in q], alpha=0.25, color=line.get_color(), lw=0)
+    if optimum is not None:
+        ax.axhline(optimum, ls="--", color="black", lw=1, label=f"exact optimum {optimum:.4g}")
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("greedy ESR (median, quartiles)")
+    ax.legend(fontsize=8)
+
+
+def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
+    """Write each experiment's outputs whose runs are all stored; return the paths written."""
+    out = Path(out)
+    written: list[Path] = []
+    by_exp: dict[str, list[RunSpec]] = {}
+    for s in specs:
+        by_exp.setdefault(s.experiment, []).append(s)
+    complete: dict[str, list[dict]] = {}
+    for exp, ss in by_exp.items():
+        results = [load_result(out, s) for s in ss]
+        if any(r is None for r in results):
+            continue
+        complete[exp] = results  # type: ignore[assignment]
+        d = out / exp
+        d.mkdir(parents=True, exist_ok=True)
+        written.append(_write_csv(d / "curves.csv", complete[exp]))
+        summary = summarise(exp, complete[exp])
+        from .checkpoint import atomic_write_bytes
+
+        atomic_write_bytes(d / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+        written.append(d / "summary.json")
+        if exp == "fig2":
+            written += _figure2(complete[exp][0], d / "fig2")
+        elif exp in _TITLES:
+            plt = _plt()
+            fig, ax = plt.subplots(figsize=(6, 4))
+            _plot_curves(ax, complete[exp], _TITLES[exp])
+            fig.tight_layout()
+            written += _save_figure(fig, d / exp)
+            plt.close(fig)
+        elif exp == "table1":
+            from .checkpoint import atomic_write_bytes
+
+            atomic_write_bytes(d / "table1.md", table1_markdown(complete[exp]).encode())
+            written.append(d / "table1.md")
+    if all(e in complete for e in _TITLES):
+        plt = _plt()
+        fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+        for ax, e in zip(axes, _TITLES):
+            _plot_curves(ax, complete[e], _TITLES[e])
+        fig.tight_layout()
+        written += _save_figure(fig, out / "fig3")
+        plt.close(fig)
+    return written
+
+
+def summarise(exp: str, results: list[dict]) -> dict:
+    """Per algorithm (and utility): final greedy ESR median/quartiles, fraction of optimum,
+    steps at which the median first reached 0.99, first actions, wall-clock."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["spec"]["algo"], r["spec"]["tag"]), []).append(r)
+    rows = []
+    for (algo, tag), rs in sorted(groups.items()):
+        last = max(int(row["steps"]) for row in rs[0]["curve"])
+        finals: dict[str, list[float]] = {}
+        optimum: dict[str, float] = {}
+        for r in rs:
+            for row in r["curve"]:
+                if int(row["steps"]) == last:
+                    finals.setdefault(row["utility"], []).append(float(row["greedy_esr"]))
+                    optimum[row["utility"]] = float(row["optimum"])
+        from .oracle import fraction_of_optimum
+
+        per_u = {}
+        for u, xs in finals.items():
+            lo, med, hi = _quantiles(xs)
+            per_u[u] = {"optimum": optimum[u], "median": med, "q1": lo, "q3": hi,
+                        "median_fraction": fraction_of_optimum(med, optimum[u]), "seeds": len(xs)}
+        rows.append({"algo": algo, "label": LABELS.get(algo, algo), "tag": tag, "steps": last, "utilities": per_u,
+                     "first_step_median_at_099": _median_first_step(rs),
+                     "first_step_at_099_per_seed": [first_step_at(r) for r in sorted(rs, key=lambda r: r["spec"]["seed"])],
+                     "first_actions": [r["first_action"] for r in sorted(rs, key=lambda r: r["spec"]["seed"])],
+                     "wall_s": [round(r["wall_s"], 1) for r in sorted(rs, key=lambda r: r["spec"]["seed"])]})
+    return {"experiment": exp, "groups": rows}
+
+
+def table1_markdown(results: list[dict]) -> str:
+    """Table 1: one row per utility, the exact optimum, and per algorithm the median final
+    greedy ESR over seeds with its fraction of the optimum."""
+    from .oracle import fraction_of_optimum
+
+    finals: dict[tuple[str, str], list[float]] = {}
+    optimum: dict[str, float] = {}
+    steps: dict[str, int] = {}
+    seeds: dict[str, set] = {}
+    for r in results:
+        algo = r["spec"]["algo"]
+        last = max(int(row["steps"]) for row in r["curve"])
+        steps[algo] = last
+        seeds.setdefault(algo, set()).add(r["spec"]["seed"])
+        for row in r["curve"]:
+            if int(row["steps"]) == last:
+                finals.setdefault((algo, row["utility"]), []).append(float(row["greedy_esr"]))
+                optimum[row["utility"]] = float(row["optimum"])
+    algos = [a for a in ("distributed", "mo-cdqn", "eupg", "mocac") if a in steps]
+    head = "| utility | exact optimum | " + " | ".join(
+        f"{LABELS[a]} ({steps[a]:,} steps{' in all' if a == 'distributed' else ''})" for a in algos) + " |"
+    lines = [head, "|" + "---|" * (2 + len(algos))]
+    for i, u in enumerate(TABLE1_UTILITIES, start=1):
+        cells = [f"u{i} `{u}`", f"{optimum[u]:.4f}" if u in optimum else "-"]
+        for a in algos:
+            xs = finals.get((a, u))
+            if not xs:
+                cells.append("-")
+                continue
+            med = statistics.median(xs)
+            cells.append(f"{med:.4f} ({fraction_of_optimum(med, optimum[u]):.3f})")
+        lines.append("| " + " | ".join(cells) + " |")
+    n = ", ".join(f"{LABELS[a]} {len(seeds[a])}" for a in algos)
+    lines += ["", f"Median over seeds ({n}) of the final greedy ESR on Fruit-Tree depth 7, objectives 0 and 1, "
+                  "gamma 0.99; in brackets the fraction of the exact optimum (1 = optimal)."]
+    return "\n".join(lines) + "\n"
+
+
+def _figure2(result: dict, stem: Path) -> list[Path]:
+    """The paper's Figure 2 from a stored run: one heatmap per action at the start state."""
+    plt = _plt()
+    import numpy as np
+
+    d = result["distributions"][0]
+    ys, xs = (np.asarray(a) for a in d["axes"])
+    dy = ys[1] - ys[0] if len(ys) > 1 else 1.0
+    dx = xs[1] - xs[0] if len(xs) > 1 else 1.0
+    n = len(d["grids"])
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
+    for a, ax in enumerate(axes[0]):
+        grid = np.asarray(d["grids"][a])
+        # each cell spans [atom, atom + spacing[ on both axes, as the paper describes its squares
+        mesh = ax.pcolormesh(np.append(xs, xs[-1] + dx), np.append(ys, ys[-1] + dy), grid, cmap="viridis",
+                             vmin=0.0, vmax=max(1e-9, float(grid.max())), shading="flat")
+        fig.colorbar(mesh, ax=ax, label="probability")
+        er = ", ".join(f"{v:.2f}" for v in d["expected_return"][a])
+        mark = " (ESR-greedy)" if a == d["greedy_action"] else ""
+        ax.set_title(f"{d['action_names'][a]}{mark}\nE[Z]=({er}), E[u]={d['expected_utility'][a]:.2f}", fontsize=9)
+        ax.set_xlabel(f"return: {d['objective_names'][1]}")
+        ax.set_ylabel(f"return: {d['objective_names'][0]}")
+    fig.suptitle(f"toy MO-MDP: learned Z(s0, a), utility {d['utility']} (seed {result['spec']['seed']})", fontsize=10)
+    fig.tight_layout()
+    paths = _save_figure(fig, stem)
+    plt.close(fig)
+    return paths

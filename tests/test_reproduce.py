@@ -1,0 +1,182 @@
+"""`mocdqn reproduce`: the paper's protocols, resumable sweeps, figures and Table 1, local and Ray backends."""
+from __future__ import annotations
+
+import csv
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+import mocdqn
+from mocdqn.cli import main as cli_main
+from mocdqn.experiments import TABLE1_UTILITIES
+from mocdqn.oracle import exact_optimum, fraction_of_optimum
+from mocdqn.reproduce import (
+    PROTOCOLS,
+    ReproduceError,
+    RunSpec,
+    load_result,
+    plan,
+    result_path,
+    run_sweep,
+)
+
+
+def _by(specs, **match):
+    return [s for s in specs if all(getattr(s, k) == v for k, v in match.items())]
+
+
+# ---------------------------------------------------------------------------------------- protocols
+def test_full_protocols_follow_the_paper():
+    fig3c = plan("fig3c")
+    assert {s.seed for s in fig3c} == set(range(11))
+    assert {(s.algo, s.steps) for s in fig3c} == {("mo-cdqn", 500_000), ("eupg", 1_000_000), ("mocac", 1_000_000)}
+    assert all(s.eval_every == 5_000 and s.eval_episodes == 100 and s.task == {"objectives": [0, 1, 2]}
+               and s.utilities == ("product",) for s in fig3c)
+
+    fig3b = plan("fig3b")
+    assert {(s.algo, s.steps) for s in fig3b} == {("mo-cdqn", 100_000), ("eupg", 200_000), ("mocac", 200_000)}
+    assert all(s.env == "deep-sea-treasure" and s.eval_every == 1_000 for s in fig3b)
+    assert mocdqn.utility(fig3b[0].utilities[0]).params["debt"] == 20.0
+    assert mocdqn.utility(fig3b[0].utilities[0]).params["deadline"] == 19.0
+
+    fig3a = plan("fig3a")
+    assert {s.algo for s in fig3a} == {"mo-cdqn", "mocac", "eupg", "nsw-q"}
+    assert all(s.env == "toy" and s.steps == 2_500 and s.eval_every == 2 for s in fig3a)  # 1,250 episodes
+
+    table1 = plan("table1")
+    dist = _by(table1, algo="distributed")
+    assert len(dist) == 5 and all(s.utilities == TABLE1_UTILITIES and s.steps == 500_000 for s in dist)
+    for i, u in enumerate(TABLE1_UTILITIES, start=1):
+        assert {(s.algo, s.steps) for s in table1 if s.tag == f"u{i}"} == {
+            ("mo-cdqn", 500_000), ("eupg", 1_000_000), ("mocac", 1_000_000)}
+        assert all(s.utilities == (u,) for s in table1 if s.tag == f"u{i}")
+    assert len(table1) == 5 * (1 + 3 * 5)
+    assert {s.run_id for s in plan("all")} == {s.run_id for e in PROTOCOLS for s in plan(e)}
+    assert len({s.run_id for s in plan("all")}) == len(plan("all"))
+
+
+def test_quick_protocols_are_smaller_and_keep_every_algorithm():
+    for e in PROTOCOLS:
+        full, quick = plan(e), plan(e, quick=True)
+        assert {s.algo for s in quick} == {s.algo for s in full}
+        assert sum(s.steps for s in quick) < sum(s.steps for s in full) or e == "fig2"
+    assert {s.seed for s in plan("fig3c", seeds=3)} == {0, 1, 2}
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(experiment="fig9"), "experiment: unknown 'fig9'; allowed: fig2, fig3a, fig3b, fig3c, table1, all"),
+    (dict(experiment="fig3a", seeds=0), "seeds: must be a whole number in [1, 100]"),
+    (dict(experiment="fig3a", seeds=True), "seeds: must be a whole number"),
+])
+def test_bad_plan_arguments_name_the_parameter(kwargs, message):
+    with pytest.raises(ReproduceError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        plan(**kwargs)
+
+
+def test_bad_sweep_arguments_name_the_parameter(tmp_path):
+    with pytest.raises(ReproduceError, match="backend: unknown 'slurm'; allowed: local, ray"):
+        run_sweep([], tmp_path, backend="slurm")
+    with pytest.raises(ReproduceError, match="jobs: must be a whole number in"):
+        run_sweep([], tmp_path, jobs=0)
+    with pytest.raises(ReproduceError, match="address: only the ray backend"):
+        run_sweep([], tmp_path, address="auto")
+
+
+def test_cli_rejects_an_unknown_experiment(capsys):
+    assert cli_main(["reproduce", "fig9"]) == 2
+    assert "experiment: unknown 'fig9'" in capsys.readouterr().err
+
+
+def test_cli_list_shows_the_plan_and_what_is_stored(tmp_path, capsys):
+    assert cli_main(["reproduce", "fig3b", "--quick", "--list", "--out", str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == len(plan("fig3b", quick=True))
+    assert all(line.endswith("to run") for line in lines)
+    assert any(line.startswith("fig3b/mo-cdqn/seed-0") and "25,000 steps" in line for line in lines)
+
+
+# ------------------------------------------------------------------------------------ small sweeps
+def _toy_specs(steps=200):
+    return [RunSpec("fig3a", algo, "toy", ("product",), steps, seed, 50, 20)
+            for algo in ("mo-cdqn", "nsw-q") for seed in (0, 1)]
+
+
+def test_toy_sweep_writes_curves_figures_and_summary(tmp_path):
+    specs = _toy_specs() + [RunSpec("fig2", "mo-cdqn", "toy", ("product",), 200, 0, 200, 20)]
+    rep = run_sweep(specs, tmp_path)
+    assert sorted(rep.executed) == sorted(s.run_id for s in specs) and not rep.skipped and not rep.failed
+    # every learning curve in one CSV: 4 runs x 4 evaluations (steps 50..200)
+    rows = list(csv.DictReader((tmp_path / "fig3a" / "curves.csv").open()))
+    assert len(rows) == 16
+    assert {(r["algo"], r["seed"]) for r in rows} == {("mo-cdqn", "0"), ("mo-cdqn", "1"), ("nsw-q", "0"), ("nsw-q", "1")}
+    assert {int(r["steps"]) for r in rows} == {50, 100, 150, 200}
+    optimum = exact_optimum(mocdqn.make_task("toy"), mocdqn.utility("product")).value
+    assert all(float(r["optimum"]) == pytest.approx(optimum) for r in rows)
+    # figures: a real PNG and a well-formed SVG, for Fig. 3a and Fig. 2
+    for stem in ("fig3a/fig3a", "fig2/fig2"):
+        assert (tmp_path / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert ET.parse(tmp_path / f"{stem}.svg").getroot().tag.endswith("svg")
+    summary = json.loads((tmp_path / "fig3a" / "summary.json").read_text())
+    nsw = next(g for g in summary["groups"] if g["algo"] == "nsw-q")
+    assert nsw["utilities"]["product"]["seeds"] == 2 and len(nsw["first_actions"]) == 2
+    fig2 = json.loads(result_path(tmp_path, specs[-1]).read_text())
+    dist = fig2["distributions"][0]
+    assert len(dist["grids"]) == 2 and sum(map(sum, dist["grids"][0])) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_an_interrupted_sweep_restarts_only_the_unfinished_runs(tmp_path):
+    specs = _toy_specs()
+    seen = []
+
+    def stop_after_two(spec, result):
+        seen.append(spec.run_id)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(specs, tmp_path, on_result=stop_after_two)
+    assert [s.run_id for s in specs if load_result(tmp_path, s) is not None] == seen
+    stored = {s.run_id: result_path(tmp_path, s).read_bytes() for s in specs if s.run_id in seen}
+
+    rep = run_sweep(specs, tmp_path)
+    assert sorted(rep.skipped) == sorted(seen)
+    assert sorted(rep.executed) == sorted(s.run_id for s in specs if s.run_id not in seen)
+    for run_id, data in stored.items():  # finished runs are not redone
+        assert (tmp_path / "runs" / f"{run_id}.json").read_bytes() == data
+
+    # a corrupted result, or one stored for another spec, is run again
+    result_path(tmp_path, specs[0]).write_text('{"truncated": ')
+    changed = [RunSpec(**{**specs[1].__dict__, "steps": 100})] + specs[2:]
+    rep = run_sweep([specs[0]] + changed, tmp_path)
+    assert sorted(rep.executed) == sorted([specs[0].run_id, specs[1].run_id])
+
+
+def test_a_failing_run_is_reported_and_the_others_are_kept(tmp_path):
+    good = _toy_specs()[0]
+    bad = RunSpec("fig3a", "eupg", "toy", ("not-a-utility",), 100, 0, 50, 5)
+    rep = run_sweep([good, bad], tmp_path)
+    assert rep.executed == [good.run_id]
+    assert "not-a-utility" in rep.failed[bad.run_id]
+    assert not (tmp_path / "fig3a" / "curves.csv").exists()  # the experiment is incomplete: no report yet
+
+
+def test_table1_markdown_has_the_exact_optimum_and_fractions(tmp_path):
+    task = {"objectives": [0, 1]}
+    specs = [RunSpec("table1", "distributed", "fruit-tree", TABLE1_UTILITIES, 300, 0, 300, 2, task)]
+    for i, u in enumerate(TABLE1_UTILITIES, start=1):
+        specs += [RunSpec("table1", a, "fruit-tree", (u,), 100, 0, 100, 2, task, f"u{i}") for a in ("mo-cdqn", "eupg", "mocac")]
+    run_sweep(specs, tmp_path, jobs=2)
+    table = (tmp_path / "table1" / "table1.md").read_text().splitlines()
+    assert table[0].startswith("| utility | exact optimum | Distributed MO-CDQN (300 steps in all) | MO-CDQN (100 steps)")
+    ft2 = mocdqn.make_task("fruit-tree", objectives=(0, 1))
+    for i, u in enumerate(TABLE1_UTILITIES, start=1):
+        row = next(line for line in table if line.startswith(f"| u{i} "))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        optimum = exact_optimum(ft2, mocdqn.utility(u, n_objectives=2)).value
+        assert float(cells[1]) == pytest.approx(optimum, abs=5e-5)
+        for cell in cells[2:]:
+            value, fraction = cell.split(" (")
+            assert float(fraction.rstrip(")")) == pytest.approx(fraction_of_optimum(float(value), optimum),
+                                                                abs=2e-3)

@@ -1,0 +1,34 @@
+"""The Ray backend: a two-run sweep on a local Ray instance gives the same result files as the local backend."""
+from __future__ import annotations
+
+import json
+
+import ray  # the dev extra installs it: this test must run, not skip
+
+from mocdqn.reproduce import RunSpec, result_path, run_sweep
+
+
+def _content(path):
+    """A stored result without what differs between any two executions (wall-clock)."""
+    data = json.loads(path.read_text())
+    data.pop("wall_s")
+    return data
+
+
+def test_ray_sweep_matches_the_local_sweep(tmp_path):
+    specs = [RunSpec("fig3a", "mo-cdqn", "toy", ("product",), 150, 0, 50, 10),
+             RunSpec("fig3a", "nsw-q", "toy", ("product",), 150, 0, 50, 10)]
+    local = run_sweep(specs, tmp_path / "local", jobs=2, backend="local")
+    assert not ray.is_initialized()
+    remote = run_sweep(specs, tmp_path / "ray", jobs=2, backend="ray")
+    assert not ray.is_initialized()  # the sweep started its own instance and shut it down
+    assert sorted(local.executed) == sorted(remote.executed) == sorted(s.run_id for s in specs)
+    assert not local.failed and not remote.failed
+
+    def files(root):
+        return sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())
+
+    assert files(tmp_path / "local") == files(tmp_path / "ray")
+    for s in specs:  # seeded runs on one torch thread: the same numbers wherever they ran
+        assert _content(result_path(tmp_path / "local", s)) == _content(result_path(tmp_path / "ray", s))
+    assert (tmp_path / "ray" / "fig3a" / "curves.csv").read_text() == (tmp_path / "local" / "fig3a" / "curves.csv").read_text()
