@@ -16,6 +16,8 @@ from mocdqn import CheckpointError, ConfigError, SupportError, TaskError, Utilit
 
 _FIELD = re.compile(r"^([A-Za-z_][\w.\-\[\]/]*)\s*:")
 _PARAM = re.compile(r"parameter (?:name )?'([^']+)'")
+MAX_DETAIL = 600        # messages echo the input; a 10 kB id or a 300-digit number is shortened in the middle
+_UNPARSED = "There was an error parsing the body"     # FastAPI's words for a body json.loads chokes on
 
 
 class ApiError(Exception):
@@ -53,7 +55,20 @@ LIBRARY_ERRORS = (UtilityError, TaskError, CheckpointError, SupportError, Config
 
 
 def _body(field: str, detail: str) -> dict:
+    if len(detail) > MAX_DETAIL:
+        head = max(MAX_DETAIL - 200, len(field) + 2)
+        detail = f"{detail[:head]} ... {detail[-195:]}"
     return {"detail": detail, "field": field}
+
+
+def _unparsed(error: BaseException | None) -> str:
+    """Why a body is not JSON, for the failures that FastAPI reports only as 'an error parsing the body'."""
+    if isinstance(error, UnicodeDecodeError):
+        return "body: not valid JSON (not UTF-8 text)"
+    if isinstance(error, RecursionError):
+        return "body: not valid JSON (nested too deeply)"
+    why = str(error).split(";")[0] if error is not None else ""
+    return f"body: not valid JSON ({why or 'unreadable'})"
 
 
 def _validation_detail(err: dict, allowed_fields: list[str] | None = None) -> tuple[str, str]:
@@ -94,6 +109,8 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
         detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+        if exc.status_code == 400 and detail == _UNPARSED:
+            detail = _unparsed(exc.__cause__)
         field = "path" if exc.status_code in (404, 405) else field_of(detail)
         if not detail.startswith(f"{field}:"):
             detail = f"{field}: {detail}" + (f" ({request.url.path})" if exc.status_code == 404 else "")

@@ -184,7 +184,7 @@ class RunRequest(Strict):
     family: str | None = Field(None, description="e.g. 'dst-debt:debt=20,deadline=15..19' (one learner each)")
     algo: Literal["mo-cdqn", "distributed"] | None = None
     steps: int = Field(gt=0, description="environment steps (at most Settings.max_steps)")
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed, 0..2**32-1")
     n_atoms: list[int] | None = Field(None, description="atoms per objective (default per environment)")
     v_min: list[Finite] | None = None
     v_max: list[Finite] | None = None

@@ -67,6 +67,18 @@ def mask_illegal(q: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
     return q.masked_fill(~legal, float("-inf"))
 
 
+def time_feature_count(task, config: Config) -> int:
+    """Network inputs encoding the decision time: one-hot over 0..horizon, or one scaled number."""
+    return task.horizon + 1 if config.time_features == "onehot" else 1
+
+
+def network_dims(task, support: Support, n_learners: int, config: Config) -> dict:
+    """The `DistributionNetwork` arguments of an agent; a checkpoint's weights are checked against
+    them before any network is allocated."""
+    return {"n_learners": n_learners, "n_in": task.n_features + task.n_objectives + time_feature_count(task, config),
+            "n_actions": task.n_actions, "n_atoms": support.n_total, "hidden": tuple(config.hidden)}
+
+
 @dataclass(frozen=True)
 class Learner:
     """One learner of an agent: its index and the utility it was trained for."""
@@ -147,12 +159,11 @@ class Agent:
         self.steps = steps
         self.algorithm = algorithm or ("mo-cdqn" if len(self.utilities) == 1 else "distributed-mo-cdqn")
         self.metadata = dict(metadata or {})
-        self.n_time_features = task.horizon + 1 if config.time_features == "onehot" else 1
-        self.n_inputs = task.n_features + task.n_objectives + self.n_time_features
+        self.n_time_features = time_feature_count(task, config)
+        dims = network_dims(task, support, len(self.utilities), config)
+        self.n_inputs = dims["n_in"]
         if network is None:
-            gen = torch.Generator().manual_seed(seed)
-            network = DistributionNetwork(len(self.utilities), self.n_inputs, task.n_actions, support.n_total,
-                                          config.hidden, generator=gen)
+            network = DistributionNetwork(**dims, generator=torch.Generator().manual_seed(seed))
         self.network = network
         self.atoms = support.atoms_tensor(torch.float32)
         self.gamma = torch.tensor(task.gamma, dtype=torch.float32)

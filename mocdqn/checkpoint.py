@@ -31,7 +31,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load as st_load, save as st_save
 
 from . import __version__
-from .agent import Agent
+from .agent import Agent, network_dims
 from .config import Config, ConfigError
 from .network import DistributionNetwork
 from .support import Support, SupportError
@@ -190,26 +190,39 @@ def load_with_target(directory: str | Path) -> tuple[Agent, DistributionNetwork 
         tensors = st_load(blob)
     except (SafetensorError, ValueError, RuntimeError) as e:
         raise CheckpointError(f"{wpath}: not a readable safetensors file ({e})") from None
+    dims = network_dims(task, support, len(utilities), config)
     net_cfg = cfg["network"]
-    agent = Agent(task, support, utilities, config, seed=int(cfg.get("seed", 0)), steps=int(cfg.get("steps", 0)),
-                  algorithm=cfg.get("algorithm"), metadata=cfg.get("metadata"))
-    expected = {"n_learners": agent.n_learners, "n_inputs": agent.n_inputs, "n_actions": task.n_actions,
-                "n_atoms": support.n_total, "hidden": list(config.hidden)}
-    for key, value in expected.items():
+    if not isinstance(net_cfg, dict):
+        raise CheckpointError(f"{cpath}: 'network' must be an object, got {type(net_cfg).__name__}")
+    implied = {"n_learners": dims["n_learners"], "n_inputs": dims["n_in"], "n_actions": dims["n_actions"],
+               "n_atoms": dims["n_atoms"], "hidden": list(dims["hidden"])}
+    for key, value in implied.items():
         if net_cfg.get(key) != value:
             raise CheckpointError(f"{cpath}: network.{key} is {net_cfg.get(key)!r} but the task/support/config imply {value!r}")
     online = {k[len("online."):]: v for k, v in tensors.items() if k.startswith("online.")}
     target_sd = {k[len("target."):]: v for k, v in tensors.items() if k.startswith("target.")}
-    _load_state(agent.network, online, wpath)
+    # Shapes only (the meta device allocates nothing): a config.json that does not match its weights
+    # is refused before a network of the size it claims is built, however large that is.
+    with torch.device("meta"):
+        shapes = DistributionNetwork(**dims).state_dict()
+    _check_state(shapes, online, wpath)
+    if target_sd:
+        _check_state(shapes, target_sd, wpath)
+    try:
+        agent = Agent(task, support, utilities, config, seed=int(cfg.get("seed", 0)), steps=int(cfg.get("steps", 0)),
+                      algorithm=cfg.get("algorithm"), metadata=cfg.get("metadata"))
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(f"{cpath}: {e}") from None
+    agent.network.load_state_dict(online)
     target = None
     if target_sd:
-        target = DistributionNetwork(agent.n_learners, agent.n_inputs, task.n_actions, support.n_total, config.hidden)
-        _load_state(target, target_sd, wpath)
+        target = DistributionNetwork(**dims)
+        target.load_state_dict(target_sd)
     return agent, target
 
 
-def _load_state(net: torch.nn.Module, state: dict[str, torch.Tensor], wpath: Path) -> None:
-    own = net.state_dict()
+def _check_state(own: dict[str, torch.Tensor], state: dict[str, torch.Tensor], wpath: Path) -> None:
+    """``state`` (from the weights file) has exactly the tensors ``own`` has, of the same shapes, all finite."""
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
     if missing or unexpected:
@@ -219,7 +232,6 @@ def _load_state(net: torch.nn.Module, state: dict[str, torch.Tensor], wpath: Pat
             raise CheckpointError(f"{wpath}: tensor {k} has shape {tuple(v.shape)}, config.json implies {tuple(own[k].shape)}")
         if not torch.isfinite(v).all():
             raise CheckpointError(f"{wpath}: tensor {k} holds non-finite values")
-    net.load_state_dict(state)
 
 
 # --------------------------------------------------------------------------- timeline

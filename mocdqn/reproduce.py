@@ -95,10 +95,10 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
               "quick": dict(seeds=2, steps=2_500, eval_every=50, eval_episodes=50)},
     # Sec. 5.3.2 DST: MO-CDQN 100k, baselines 200k, evaluation every 1k
     "fig3b": {"full": dict(seeds=5, steps=100_000, baseline_steps=200_000, eval_every=1_000, eval_episodes=5),
-              "quick": dict(seeds=2, steps=25_000, baseline_steps=50_000, eval_every=2_500, eval_episodes=5)},
+              "quick": dict(seeds=2, steps=40_000, baseline_steps=50_000, eval_every=2_500, eval_episodes=5)},
     # Sec. 5.3.2 Fruit-Tree: MO-CDQN 500k, baselines 1M, evaluation every 5k over 100 episodes, 11 seeds
     "fig3c": {"full": dict(seeds=11, steps=500_000, baseline_steps=1_000_000, eval_every=5_000, eval_episodes=100),
-              "quick": dict(seeds=2, steps=20_000, baseline_steps=40_000, eval_every=2_500, eval_episodes=20)},
+              "quick": dict(seeds=2, steps=40_000, baseline_steps=40_000, eval_every=2_500, eval_episodes=20)},
     # Sec. 5.3.3: single-policy 500k per utility, distributed 500k in all, on-policy baselines 1M, 5 repeats
     "table1": {"full": dict(seeds=5, steps=500_000, baseline_steps=1_000_000, eval_every=5_000, eval_episodes=10),
                "quick": dict(seeds=1, steps=25_000, baseline_steps=25_000, eval_every=5_000, eval_episodes=10)},

@@ -17,6 +17,9 @@ import torch
 
 #: Above this many joint atoms a network's output layer no longer fits a laptop.
 MAX_ATOMS = 200_000
+#: Largest |v_min|, |v_max|: atoms are float32, and a product of up to six objectives' returns
+#: (the product utility on Fruit-Tree) stays below float32's maximum (3.4e38) from here.
+MAX_ABS_VALUE = 1e6
 
 
 class SupportError(ValueError):
@@ -61,11 +64,15 @@ class Support:
         hi = _as_tuple("v_max", v_max, d, float)
         try:
             n = _as_tuple("n_atoms", n_atoms, d, _strict_int)
-        except SupportError:
+        except (SupportError, ValueError):   # a lone non-integer (2.5, True) fails in _strict_int itself
             raise SupportError(f"n_atoms: must be whole numbers >= 2, got {n_atoms!r}") from None
         for j in range(d):
             if not (math.isfinite(lo[j]) and math.isfinite(hi[j])):
                 raise SupportError(f"v_min/v_max: must be finite, got [{lo[j]}, {hi[j]}] for objective {j}")
+            for name, value in (("v_min", lo[j]), ("v_max", hi[j])):
+                if abs(value) > MAX_ABS_VALUE:
+                    raise SupportError(f"{name}: must be within +-{MAX_ABS_VALUE:g} (atoms are float32), "
+                                       f"got {value:g} for objective {j}")
             if lo[j] >= hi[j]:
                 raise SupportError(f"v_min: must be < v_max, got v_min={lo[j]} >= v_max={hi[j]} for objective {j}")
             if n[j] < 2:

@@ -115,6 +115,20 @@ def test_config_that_does_not_match_the_weights(trained):
         load(path)
 
 
+def test_config_claiming_a_larger_network_is_refused_before_it_is_built(trained):
+    """Shapes are compared on the meta device: 100 layers of 4096 (6.7 GB) are never allocated."""
+    import resource
+
+    _, path = trained
+    cfg = json.loads((path / "config.json").read_text())
+    cfg["config"]["hidden"] = cfg["network"]["hidden"] = [4096] * 100
+    (path / "config.json").write_text(json.dumps(cfg))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(CheckpointError, match="tensors do not match config.json"):
+        load(path)
+    assert (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - peak) / 1024 < 500   # MB
+
+
 def test_newer_format_version_is_refused(trained):
     _, path = trained
     cfg = json.loads((path / "config.json").read_text())

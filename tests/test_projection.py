@@ -55,6 +55,9 @@ def test_support_atoms_are_c_order_last_objective_fastest():
         (dict(v_min=[0], v_max=[1], n_atoms=[2.5]), "n_atoms"),
         (dict(v_min=[0] * 6, v_max=[1] * 6, n_atoms=[100] * 6), "n_atoms"),
         (dict(v_min=[float("nan")], v_max=[1], n_atoms=[3]), "v_min"),
+        (dict(v_min=[-1e308, 0], v_max=[1e308, 1], n_atoms=[3, 3]), "v_min"),    # the span overflows
+        (dict(v_min=[0], v_max=[2e6], n_atoms=[3]), "v_max"),
+        (dict(v_min=[0], v_max=[1], n_atoms=2.5), "n_atoms"),                     # a lone non-integer
     ],
 )
 def test_support_rejects_bad_parameters_naming_them(kwargs, field):

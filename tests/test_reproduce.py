@@ -94,7 +94,7 @@ def test_cli_list_shows_the_plan_and_what_is_stored(tmp_path, capsys):
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == len(plan("fig3b", quick=True))
     assert all(line.endswith("to run") for line in lines)
-    assert any(line.startswith("fig3b/mo-cdqn/seed-0") and "25,000 steps" in line for line in lines)
+    assert any(line.startswith("fig3b/mo-cdqn/seed-0") and "40,000 steps" in line for line in lines)
 
 
 # ------------------------------------------------------------------------------------ small sweeps

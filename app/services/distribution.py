@@ -56,6 +56,9 @@ class LRU:
         with self._lock:
             self._data.clear()
 
+    def __len__(self) -> int:
+        return len(self._data)
+
 
 @dataclass(frozen=True)
 class Query:
@@ -283,7 +286,16 @@ class DistributionService:
         self.rollouts = LRU(4096)
         self.decisions = LRU(200_000)
         self.prefetched = LRU(1024)
+        self.first_query = LRU(1024)   # (agent, learner, utility) -> the rollout key of its first query
         self.caching = True     # False: the straightforward path (fresh oracle and rollout per query), for benchmarks
+
+    def _second_state(self, pkey: tuple, rkey: tuple) -> bool:
+        """True once a utility is asked about at a second (state, accrued, t): time to prefetch."""
+        first = self.first_query.get(pkey)
+        if first is None:
+            self.first_query.put(pkey, rkey)
+            return False
+        return first != rkey
 
     def learned(self, entry: AgentEntry, q: Query) -> mocdqn.ReturnDistribution:
         agent = entry.agent
@@ -320,8 +332,11 @@ class DistributionService:
         ukey = json.dumps(u.to_json(), sort_keys=True)
         rkey = (entry.token, idx, ukey, q.state, q.acc_key, q.t)
         roll = self.rollouts.get(rkey) if cached else None
-        if roll is None and cached and self.prefetched.get((entry.token, idx, ukey)) is None:
-            # first use of this (agent, learner, utility): walk from every listed state at once
+        pkey = (entry.token, idx, ukey)
+        if roll is None and cached and self.prefetched.get(pkey) is None and self._second_state(pkey, rkey):
+            # a second state under this (agent, learner, utility): the user is browsing states, not
+            # dragging a slider (every drag step is a new utility, seen once: it walks only its own
+            # rollout). Walk from every listed state at once
             starts = [(tuple(r["state"]), r["accrued"], r["t"]) for r in states_listing(entry)["states"]
                       if not r["terminal"]] + [(q.state, q.accrued, q.t)]
             with entry.lock:
@@ -329,7 +344,7 @@ class DistributionService:
             # and solve the oracle from the start: its memo then holds every (state, accrued, t) that
             # the listing reaches from the start, so later first visits only trace an optimum
             self.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
-            self.prefetched.put((entry.token, idx, ukey), True)
+            self.prefetched.put(pkey, True)
         if roll is None:
             with entry.lock, torch.inference_mode():
                 roll = rollout(entry, q, u, idx, self.decisions if cached else None)

@@ -143,7 +143,8 @@ class Registry:
         if p.is_absolute() or path.startswith(("/", "\\", "~")):
             raise ApiError(400, "path", f"path: must be relative to the checkpoints folder, got the absolute path {path!r}")
         if any(part == ".." for part in p.parts) or "\\" in path:
-            raise ApiError(400, "path", f"path: must stay inside the checkpoints folder ('..' is not allowed), got {path!r}")
+            raise ApiError(400, "path", f"path: must stay inside the checkpoints folder ('..' and '\\' are not "
+                                        f"allowed; separate folders with '/'), got {path!r}")
         if len(path) > 1024:
             raise ApiError(400, "path", f"path: at most 1024 characters, got {len(path)}")
         root = self.checkpoints_dir.resolve()
@@ -156,6 +157,22 @@ class Registry:
                                         "only directories inside it can be loaded")
         return target
 
+    def _refuse_escaping_links(self, directory: Path, path: str) -> None:
+        """The directory is inside the folder; so must be every file in it (config.json may name any of them)."""
+        root = self.checkpoints_dir.resolve()
+        try:
+            links = [child for child in directory.iterdir() if child.is_symlink()]
+        except OSError as e:
+            raise ApiError(403, "path", f"path: {path!r} cannot be listed ({e.strerror})") from None
+        for link in links:
+            try:
+                inside = root in link.resolve().parents
+            except (OSError, RuntimeError):     # a symlink loop
+                inside = False
+            if not inside:
+                raise ApiError(403, "path", f"path: {path!r} holds {link.name!r}, a symbolic link leading outside the "
+                                            "checkpoints folder; only files inside it can be loaded")
+
     def load_checkpoint(self, path: str) -> AgentEntry:
         directory = self.resolve_checkpoint_path(path)
         try:
@@ -165,6 +182,7 @@ class Registry:
         if not is_checkpoint:
             raise ApiError(404, "path", f"path: {path!r} is not a checkpoint directory under the checkpoints folder "
                                         f"(it needs {CONFIG_NAME} and a weights-*.safetensors file)")
+        self._refuse_escaping_links(directory, path)
         try:
             agent = mocdqn.load(directory)
         except mocdqn.CheckpointError as e:
@@ -184,6 +202,11 @@ class Registry:
                            _mtime(Path(directory)))
         self._put(entry)
         return entry
+
+    def remove(self, agent_id: str) -> None:
+        """Forget an agent (a deleted run's); requests already holding its entry finish with it."""
+        with self._lock:
+            self._entries.pop(agent_id, None)
 
     def _put(self, entry: AgentEntry) -> None:
         with self._lock:

@@ -11,6 +11,7 @@ import math
 import multiprocessing as mp
 import os
 import queue as _queue
+import shutil
 import signal
 import threading
 import time
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import mocdqn
 from mocdqn.support import MAX_ATOMS
-from mocdqn.utilities import UtilityError, expand_family
+from mocdqn.utilities import MAX_FAMILY, UtilityError, expand_family
 
 from ..errors import ApiError, from_library
 from . import run_worker
@@ -59,6 +60,11 @@ class Run:
         return self.status not in ACTIVE
 
     @property
+    def ended(self) -> bool:
+        """Its worker is gone and the watcher has said so; a cancelled run may still be saving until then."""
+        return bool(self.events) and self.events[-1][0] == "done"
+
+    @property
     def pid(self) -> int | None:
         return getattr(self.process, "pid", None)
 
@@ -73,13 +79,16 @@ def build_spec(req: dict, max_steps: int) -> dict:
     except mocdqn.TaskError as e:
         raise from_library(e) from None
     d = task.n_objectives
+    listed = req.get("utilities") or []
+    if len(listed) > MAX_FAMILY:        # before parsing them: a 1 MB body holds 100,000 utilities
+        raise _too_many_learners("utilities", len(listed))
     specs = []
     if req.get("utility") is not None:
         try:
             specs.append(("utility", mocdqn.utility(req["utility"], n_objectives=d)))
         except UtilityError as e:
             raise from_library(e, "utility") from None
-    for k, u in enumerate(req.get("utilities") or []):
+    for k, u in enumerate(listed):
         try:
             specs.append((f"utilities.{k}", mocdqn.utility(u, n_objectives=d)))
         except UtilityError as e:
@@ -92,6 +101,8 @@ def build_spec(req: dict, max_steps: int) -> dict:
     utilities = [u for _, u in specs]
     if not utilities:
         raise ApiError(422, "utility", "utility: give a utility, utilities [...] or a family, e.g. 'product'")
+    if len(utilities) > MAX_FAMILY:
+        raise _too_many_learners(specs[-1][0].split(".")[0], len(utilities))
     if len(set(utilities)) != len(utilities):
         raise ApiError(422, "utilities", "utilities: the same utility is given twice; every learner needs its own")
     algo = req.get("algo") or ("distributed" if len(utilities) > 1 else "mo-cdqn")
@@ -107,6 +118,10 @@ def build_spec(req: dict, max_steps: int) -> dict:
     if total > MAX_ATOMS:
         raise ApiError(422, "n_atoms", f"n_atoms: the joint grid would have {total:,} atoms; allowed at most {MAX_ATOMS:,} "
                                        "(the product over objectives)")
+    if total * len(utilities) > MAX_ATOMS:     # every learner has its own output layer of A x K logits
+        raise ApiError(422, "n_atoms", f"n_atoms: {len(utilities)} learners x {total:,} joint atoms = "
+                                       f"{total * len(utilities):,} network outputs per action; allowed at most "
+                                       f"{MAX_ATOMS:,} (fewer atoms or learners)")
     support = {"v_min": req.get("v_min") or base["v_min"], "v_max": req.get("v_max") or base["v_max"], "n_atoms": n_atoms}
     try:
         mocdqn.Support(**support, n_objectives=d)
@@ -123,6 +138,11 @@ def build_spec(req: dict, max_steps: int) -> dict:
             "seed": int(req.get("seed") or 0), "utilities": [u.to_json() for u in utilities],
             "algorithm": "mo-cdqn" if algo == "mo-cdqn" else "distributed-mo-cdqn", "support": support,
             "config": config}
+
+
+def _too_many_learners(field: str, n: int) -> ApiError:
+    return ApiError(422, field, f"{field}: a run trains at most {MAX_FAMILY} learners (utility, utilities and "
+                                f"family together), got {n}")
 
 
 class RunManager:
@@ -151,10 +171,11 @@ class RunManager:
     def start(self, req: dict) -> Run:
         spec = build_spec(req, self.max_steps)
         with self._lock:
-            active = sum(1 for r in self._runs.values() if not r.finished)
+            # a cancelled run counts until its worker has gone: the limit is on training processes
+            active = sum(1 for r in self._runs.values() if not r.ended)
             if active >= self.max_concurrent:
                 raise ApiError(429, "runs", f"runs: at most {self.max_concurrent} runs may train at once "
-                                            f"(max_concurrent_runs); {active} are running: wait or cancel one")
+                                            f"(max_concurrent_runs); {active} are running or stopping: wait or cancel one")
             run_id = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:6]
             run = Run(run_id, spec, self.root / run_id, spec["steps"],
                       _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
@@ -175,6 +196,7 @@ class RunManager:
         return run
 
     def cancel_or_delete(self, run_id: str) -> Run:
+        """Cancel a queued/running run; delete an ended one: its record, its agent and its folder (logs, checkpoint)."""
         run = self.get(run_id)
         if not run.finished:
             run.cancel_requested = True
@@ -182,8 +204,14 @@ class RunManager:
             run.stop.set()
             self._set(run, status="cancelled")
             return run
+        if not run.ended:
+            raise ApiError(409, "run", f"run: {run_id!r} is still stopping (its worker is saving a checkpoint); "
+                                       "delete it once it has ended (event: done)")
         with self._lock:
             self._runs.pop(run_id, None)
+        if run.agent_id is not None:
+            self.registry.remove(run.agent_id)
+        shutil.rmtree(run.out, ignore_errors=True)
         return run
 
     def shutdown(self, timeout: float = 5.0) -> None:

@@ -67,3 +67,26 @@ def test_prefetched_decisions_equal_sequential_rollouts(app):
         q = validate(entry, r["state"], r["accrued"], r["t"], u.to_json(), 3)
         assert rollout(entry, q, u, 3, decisions) == rollout(entry, q, u, 3, None)
     assert decisions.misses == before          # every decision of those walks was already there
+
+
+def test_prefetch_waits_for_a_second_state_under_the_same_utility(app):
+    """A slider drag asks each new utility once, at one state: only that rollout is walked. Browsing
+    a second state under the same utility walks every listed state at once; answers are unchanged."""
+    from app.services.distribution import DistributionService, validate
+
+    entry = app.state.registry.get("dst-deadlines")
+    service = DistributionService()
+    u = mocdqn.utility("dst-debt:debt=20,deadline=17.25", n_objectives=2)
+    first = validate(entry, [0, 0], [0.0, 0.0], 0, u.to_json(), None)
+    got = service.compute(entry, first)
+    walked = len(service.decisions)
+    assert 0 < walked <= entry.agent.task.horizon   # one rollout's decisions only
+    assert service.compute(entry, first) == got     # the same state again: still no prefetch
+    assert len(service.decisions) == walked
+    second = validate(entry, [1, 1], [0.0, -2.0], 2, u.to_json(), None)
+    other = service.compute(entry, second)
+    assert len(service.decisions) > 2 * walked      # now the listed states were walked together
+    fresh = DistributionService()
+    fresh.caching = False
+    assert other["rollout"] == fresh.compute(entry, second)["rollout"]
+    assert got["rollout"] == fresh.compute(entry, first)["rollout"]
