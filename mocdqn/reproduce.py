@@ -464,6 +464,11 @@ def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
 
             atomic_write_bytes(d / "table1.md", table1_markdown(complete[exp]).encode())
             written.append(d / "table1.md")
+    if complete:
+        from .checkpoint import atomic_write_bytes
+
+        atomic_write_bytes(out / "results.md", results_markdown(complete).encode())
+        written.append(out / "results.md")
     if all(e in complete for e in _TITLES):
         plt = _plt()
         fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
@@ -482,7 +487,8 @@ def summarise(exp: str, results: list[dict]) -> dict:
     for r in results:
         groups.setdefault((r["spec"]["algo"], r["spec"]["tag"]), []).append(r)
     rows = []
-    for (algo, tag), rs in sorted(groups.items()):
+    order = list(LABELS)
+    for (algo, tag), rs in sorted(groups.items(), key=lambda kv: (order.index(kv[0][0]) if kv[0][0] in order else 99, kv[0][1])):
         last = max(int(row["steps"]) for row in rs[0]["curve"])
         finals: dict[str, list[float]] = {}
         optimum: dict[str, float] = {}
@@ -504,6 +510,42 @@ def summarise(exp: str, results: list[dict]) -> dict:
                      "first_actions": [r["first_action"] for r in sorted(rs, key=lambda r: r["spec"]["seed"])],
                      "wall_s": [round(r["wall_s"], 1) for r in sorted(rs, key=lambda r: r["spec"]["seed"])]})
     return {"experiment": exp, "groups": rows}
+
+
+_EXPERIMENT_NAMES = {"fig2": "Figure 2: toy MO-MDP, learned distributions at s0",
+                     "fig3a": "Figure 3a: toy MO-MDP, product", "fig3b": "Figure 3b: Deep-Sea-Treasure, debt 20 / deadline 19",
+                     "fig3c": "Figure 3c: Fruit-Tree, 3 objectives, product", "table1": "Table 1: Fruit-Tree, 2 objectives, u1..u5"}
+
+
+def _fmt_step(s: int | None) -> str:
+    return "not reached" if s is None else f"{s:,}"
+
+
+def results_markdown(complete: dict[str, list[dict]]) -> str:
+    """One Markdown report of every complete experiment: per algorithm (and utility) the budget,
+    the final greedy ESR (median and quartiles over seeds) against the exact optimum, when the
+    median first reached 0.99 of it, each seed's first greedy action and wall-clock."""
+    lines = ["# mocdqn reproduce: results", ""]
+    for exp in EXPERIMENTS:
+        if exp not in complete:
+            continue
+        lines += [f"## {_EXPERIMENT_NAMES[exp]}", ""]
+        if exp == "table1":
+            lines += [table1_markdown(complete[exp]), "Steps at which each run first had every learner at 0.99 "
+                      "of its optimum:", ""]
+        lines += ["| algorithm | utility | steps | final greedy ESR, median [q1, q3] | exact optimum | fraction "
+                  "| median first at 0.99 | per seed first at 0.99 | first action per seed | wall-clock per seed (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for g in summarise(exp, complete[exp])["groups"]:
+            for u, row in g["utilities"].items():
+                seeds = ", ".join(_fmt_step(x) for x in g["first_step_at_099_per_seed"])
+                actions = ", ".join("/".join(str(a) for a in fa) for fa in g["first_actions"])
+                wall = ", ".join(f"{w:.0f}" for w in g["wall_s"])
+                lines.append(f"| {g['label']} | `{u}` | {g['steps']:,} | {row['median']:.4f} [{row['q1']:.4f}, "
+                             f"{row['q3']:.4f}] | {row['optimum']:.4f} | {row['median_fraction']:.3f} | "
+                             f"{_fmt_step(g['first_step_median_at_099'])} | {seeds} | {actions} | {wall} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
 
 
 def table1_markdown(results: list[dict]) -> str:

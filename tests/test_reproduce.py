@@ -180,3 +180,16 @@ def test_table1_markdown_has_the_exact_optimum_and_fractions(tmp_path):
             value, fraction = cell.split(" (")
             assert float(fraction.rstrip(")")) == pytest.approx(fraction_of_optimum(float(value), optimum),
                                                                 abs=2e-3)
+
+
+def test_results_markdown_reports_every_complete_experiment(tmp_path):
+    specs = _toy_specs()
+    run_sweep(specs, tmp_path)
+    text = (tmp_path / "results.md").read_text()
+    assert "## Figure 3a: toy MO-MDP, product" in text and "Table 1" not in text
+    rows = [line for line in text.splitlines() if line.startswith("| MO-CDQN") or line.startswith("| NSW-Q")]
+    assert [r.split(" | ")[0] for r in rows] == ["| MO-CDQN", "| NSW-Q-learning"]   # the legend's order
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        assert cells[2] == "200" and float(cells[4]) == pytest.approx(15.0)
+        assert len(cells[8].split(", ")) == 2                                          # one first action per seed
