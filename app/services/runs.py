@@ -7,6 +7,8 @@ A child that dies without saying "done" (e.g. SIGKILL) marks its run failed with
 from __future__ import annotations
 
 import datetime as _dt
+import json
+import logging
 import math
 import multiprocessing as mp
 import os
@@ -28,6 +30,9 @@ from . import run_worker
 from .registry import Registry
 
 ACTIVE = ("queued", "running")
+RECORD_NAME = "run.json"   # each run's record, beside its logs: runs outlive a server restart
+RECORD_VERSION = 1
+log = logging.getLogger("mocdqn.app.runs")
 CANCEL_GRACE_S = 20.0   # a cancelled worker saves and exits within this, or is terminated
 
 
@@ -154,6 +159,46 @@ class RunManager:
         self._runs: dict[str, Run] = {}
         self._lock = threading.Lock()
         self._ctx = mp.get_context("spawn")
+        self._restore()
+
+    # ------------------------------------------------------------------ records
+    def _save_record(self, run: Run) -> None:
+        """Write the run's record atomically into its folder (a crash leaves the previous one)."""
+        from mocdqn.checkpoint import atomic_write_bytes
+
+        data = {"version": RECORD_VERSION, "spec": run.spec, **run.info()}
+        try:
+            atomic_write_bytes(run.out / RECORD_NAME, (json.dumps(data, indent=1) + "\n").encode())
+        except OSError as e:   # a full disk must not take the watcher down: the run itself is unaffected
+            log.warning("run %s: could not write its record: %s", run.id, e)
+
+    def _restore(self) -> None:
+        """Reload the records of the runs a previous server started. A run that was still training
+        when that server stopped is marked failed (its worker went with it); its last checkpoint stays.
+        Unreadable records are skipped with a warning, never a failed start."""
+        for path in sorted(self.root.glob(f"*/{RECORD_NAME}")):
+            try:
+                data = json.loads(path.read_text())
+                if data.get("version") != RECORD_VERSION or data.get("id") != path.parent.name:
+                    raise ValueError("not a run record of this version and folder")
+                run = Run(data["id"], data["spec"], path.parent, int(data["steps_total"]), str(data["created"]),
+                          status=str(data["status"]), steps_done=int(data["steps_done"]),
+                          evaluations=list(data["evaluations"]), error=data.get("error"))
+            except (OSError, ValueError, KeyError, TypeError) as e:
+                log.warning("%s: skipped, not a readable run record (%s)", path, e)
+                continue
+            if run.status in ACTIVE:
+                run.status = "failed"
+                run.error = "run: the server stopped while this run was training; its last checkpoint is kept"
+            if run.status == "finished":
+                try:
+                    run.agent_id = self.registry.register_directory(f"run-{run.id}", run.out, "run",
+                                                                    f"dashboard-runs/{run.id}").id
+                except Exception as e:  # noqa: BLE001 - a damaged checkpoint: say so in the run
+                    run.status, run.error = "failed", f"run: finished, but its checkpoint did not load: {e}"
+            run.events.append(("done", run.info()))
+            self._runs[run.id] = run
+            self._save_record(run)
 
     # ------------------------------------------------------------------ queries
     def list(self) -> list[Run]:
@@ -192,6 +237,7 @@ class RunManager:
             run.events[-1] = ("done", run.info())
             raise ApiError(503, "runs", f"runs: could not start a training process ({e})") from None
         self._set(run, status="running")
+        self._save_record(run)
         threading.Thread(target=self._watch, args=(run, q), name=f"watch-{run_id}", daemon=True).start()
         return run
 
@@ -265,6 +311,8 @@ class RunManager:
             elif kind == "eval":
                 with run.cond:
                     run.evaluations.append(payload)
+                    run.steps_done = max(run.steps_done, int(payload.get("steps", 0)))
+                self._save_record(run)   # with each checkpoint: what a crash of the server would leave
                 self._set(run, ("eval", payload))
             else:
                 outcome = (kind, payload)
@@ -287,6 +335,7 @@ class RunManager:
             self._set(run, status="failed" if not run.cancel_requested else "cancelled", error=f"run: training failed: {payload}")
         else:
             self._set(run, status="failed" if not run.cancel_requested else "cancelled", error=payload)
+        self._save_record(run)
         self._set(run, ("done", run.info()))
 
 
