@@ -467,7 +467,9 @@ def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
     if complete:
         from .checkpoint import atomic_write_bytes
 
-        atomic_write_bytes(out / "results.md", results_markdown(complete).encode())
+        # and the experiments an earlier sweep into the same folder completed (reproduce fig2, then fig3a ...)
+        earlier = {e: _stored_results(out, e) for e in EXPERIMENTS if e not in complete and (out / e / "summary.json").is_file()}
+        atomic_write_bytes(out / "results.md", results_markdown({**complete, **{e: r for e, r in earlier.items() if r}}).encode())
         written.append(out / "results.md")
     if all(e in complete for e in _TITLES):
         plt = _plt()
@@ -478,6 +480,19 @@ def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
         written += _save_figure(fig, out / "fig3")
         plt.close(fig)
     return written
+
+
+def _stored_results(out: Path, experiment: str) -> list[dict]:
+    """Every readable result stored under ``OUT/runs/<experiment>``."""
+    found = []
+    for path in sorted((out / "runs" / experiment).rglob("*.json")):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and data.get("version") == RESULT_VERSION:
+            found.append(data)
+    return found
 
 
 def summarise(exp: str, results: list[dict]) -> dict:

@@ -193,3 +193,10 @@ def test_results_markdown_reports_every_complete_experiment(tmp_path):
         cells = [c.strip() for c in r.strip("|").split("|")]
         assert cells[2] == "200" and float(cells[4]) == pytest.approx(15.0)
         assert len(cells[8].split(", ")) == 2                                          # one first action per seed
+
+
+def test_results_markdown_keeps_experiments_of_earlier_sweeps_into_the_same_folder(tmp_path):
+    run_sweep([RunSpec("fig2", "mo-cdqn", "toy", ("product",), 200, 0, 200, 20)], tmp_path)
+    run_sweep(_toy_specs()[:1], tmp_path)
+    text = (tmp_path / "results.md").read_text()
+    assert text.index("## Figure 2") < text.index("## Figure 3a")
