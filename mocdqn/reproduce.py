@@ -431,6 +431,8 @@ def _plot_curves(ax, results: list[dict], title: str) -> None:
 
 def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
     """Write each experiment's outputs whose runs are all stored; return the paths written."""
+    from .checkpoint import atomic_write_bytes
+
     out = Path(out)
     written: list[Path] = []
     by_exp: dict[str, list[RunSpec]] = {}
@@ -446,8 +448,6 @@ def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
         d.mkdir(parents=True, exist_ok=True)
         written.append(_write_csv(d / "curves.csv", complete[exp]))
         summary = summarise(exp, complete[exp])
-        from .checkpoint import atomic_write_bytes
-
         atomic_write_bytes(d / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
         written.append(d / "summary.json")
         if exp == "fig2":
@@ -460,13 +460,9 @@ def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
             written += _save_figure(fig, d / exp)
             plt.close(fig)
         elif exp == "table1":
-            from .checkpoint import atomic_write_bytes
-
             atomic_write_bytes(d / "table1.md", table1_markdown(complete[exp]).encode())
             written.append(d / "table1.md")
     if complete:
-        from .checkpoint import atomic_write_bytes
-
         # and the experiments an earlier sweep into the same folder completed (reproduce fig2, then fig3a ...)
         earlier = {e: _stored_results(out, e) for e in EXPERIMENTS if e not in complete and (out / e / "summary.json").is_file()}
         atomic_write_bytes(out / "results.md", results_markdown({**complete, **{e: r for e, r in earlier.items() if r}}).encode())
@@ -498,6 +494,8 @@ def _stored_results(out: Path, experiment: str) -> list[dict]:
 def summarise(exp: str, results: list[dict]) -> dict:
     """Per algorithm (and utility): final greedy ESR median/quartiles, fraction of optimum,
     steps at which the median first reached 0.99, first actions, wall-clock."""
+    from .oracle import fraction_of_optimum
+
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in results:
         groups.setdefault((r["spec"]["algo"], r["spec"]["tag"]), []).append(r)
@@ -512,8 +510,6 @@ def summarise(exp: str, results: list[dict]) -> dict:
                 if int(row["steps"]) == last:
                     finals.setdefault(row["utility"], []).append(float(row["greedy_esr"]))
                     optimum[row["utility"]] = float(row["optimum"])
-        from .oracle import fraction_of_optimum
-
         per_u = {}
         for u, xs in finals.items():
             lo, med, hi = _quantiles(xs)
@@ -565,22 +561,17 @@ def results_markdown(complete: dict[str, list[dict]]) -> str:
 
 def table1_markdown(results: list[dict]) -> str:
     """Table 1: one row per utility, the exact optimum, and per algorithm the median final
-    greedy ESR over seeds with its fraction of the optimum."""
-    from .oracle import fraction_of_optimum
-
-    finals: dict[tuple[str, str], list[float]] = {}
+    greedy ESR over seeds with its fraction of the optimum (from :func:`summarise`)."""
+    cell: dict[tuple[str, str], dict] = {}
     optimum: dict[str, float] = {}
     steps: dict[str, int] = {}
-    seeds: dict[str, set] = {}
-    for r in results:
-        algo = r["spec"]["algo"]
-        last = max(int(row["steps"]) for row in r["curve"])
-        steps[algo] = last
-        seeds.setdefault(algo, set()).add(r["spec"]["seed"])
-        for row in r["curve"]:
-            if int(row["steps"]) == last:
-                finals.setdefault((algo, row["utility"]), []).append(float(row["greedy_esr"]))
-                optimum[row["utility"]] = float(row["optimum"])
+    seeds: dict[str, int] = {}
+    for g in summarise("table1", results)["groups"]:
+        steps[g["algo"]] = g["steps"]
+        for u, row in g["utilities"].items():
+            cell[(g["algo"], u)] = row
+            optimum[u] = row["optimum"]
+            seeds[g["algo"]] = max(seeds.get(g["algo"], 0), row["seeds"])
     algos = [a for a in ("distributed", "mo-cdqn", "eupg", "mocac") if a in steps]
     head = "| utility | exact optimum | " + " | ".join(
         f"{LABELS[a]} ({steps[a]:,} steps{' in all' if a == 'distributed' else ''})" for a in algos) + " |"
@@ -588,14 +579,10 @@ def table1_markdown(results: list[dict]) -> str:
     for i, u in enumerate(TABLE1_UTILITIES, start=1):
         cells = [f"u{i} `{u}`", f"{optimum[u]:.4f}" if u in optimum else "-"]
         for a in algos:
-            xs = finals.get((a, u))
-            if not xs:
-                cells.append("-")
-                continue
-            med = statistics.median(xs)
-            cells.append(f"{med:.4f} ({fraction_of_optimum(med, optimum[u]):.3f})")
+            row = cell.get((a, u))
+            cells.append("-" if row is None else f"{row['median']:.4f} ({row['median_fraction']:.3f})")
         lines.append("| " + " | ".join(cells) + " |")
-    n = ", ".join(f"{LABELS[a]} {len(seeds[a])}" for a in algos)
+    n = ", ".join(f"{LABELS[a]} {seeds[a]}" for a in algos)
     lines += ["", f"Median over seeds ({n}) of the final greedy ESR on Fruit-Tree depth 7, objectives 0 and 1, "
                   "gamma 0.99; in brackets the fraction of the exact optimum (1 = optimal)."]
     return "\n".join(lines) + "\n"

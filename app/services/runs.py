@@ -198,7 +198,8 @@ class RunManager:
                     run.status, run.error = "failed", f"run: finished, but its checkpoint did not load: {e}"
             run.events.append(("done", run.info()))
             self._runs[run.id] = run
-            self._save_record(run)
+            if run.status != data["status"]:   # only a changed ending is rewritten: start-up stays read-only
+                self._save_record(run)
 
     # ------------------------------------------------------------------ queries
     def list(self) -> list[Run]:

@@ -84,15 +84,6 @@ def settings(layout_root):
 
 
 @pytest.fixture(scope="session")
-def viser_server():
-    import viser
-
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
-
-
-@pytest.fixture(scope="session")
 def app(settings, viser_server):
     from app.main import create_app
 

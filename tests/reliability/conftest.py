@@ -24,16 +24,6 @@ from .helpers import LIMITS, SHIPPED
 torch.set_num_threads(1)
 
 
-@pytest.fixture(scope="session")
-def viser_server():
-    """With a 3-D view, a valid POST /api/view3d is answered (without one it is 503 by design)."""
-    import viser
-
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
-
-
 @pytest.fixture(scope="module")
 def checkpoints(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("checkpoints")

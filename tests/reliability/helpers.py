@@ -1,7 +1,6 @@
 """Assertions and small utilities shared by the reliability tests."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import httpx
@@ -35,20 +34,6 @@ def child_pids() -> set[int]:
     for children in Path("/proc/self/task").glob("*/children"):
         pids.update(int(pid) for pid in children.read_text().split())
     return pids
-
-
-def parse_sse(text: str) -> list[tuple[str, dict]]:
-    events = []
-    for block in text.strip().split("\n\n"):
-        kind = data = None
-        for line in block.splitlines():
-            if line.startswith("event: "):
-                kind = line[len("event: "):]
-            elif line.startswith("data: "):
-                data = json.loads(line[len("data: "):])
-        if kind:
-            events.append((kind, data))
-    return events
 
 
 def run_dir(checkpoints: Path, run_id: str) -> Path:

@@ -28,7 +28,8 @@ from safetensors.torch import save as st_save
 import mocdqn
 from benchmarks.load import wait_run
 
-from .helpers import ENDED, REPO, SHIPPED, TOY, client_error, parse_sse, run_dir
+from ..sse import parse_sse
+from .helpers import ENDED, REPO, SHIPPED, TOY, client_error, run_dir
 from .kill_during_save import STAGES
 
 TOY_EVAL_EVERY = mocdqn.default_config("toy").eval_every      # a run writes a checkpoint at every evaluation

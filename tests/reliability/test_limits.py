@@ -13,7 +13,8 @@ import mocdqn
 from benchmarks.load import wait_run
 from mocdqn.metrics import read_eval_csv
 
-from .helpers import ENDED, TOY, child_pids, client_error, parse_sse, run_dir
+from ..sse import parse_sse
+from .helpers import ENDED, TOY, child_pids, client_error, run_dir
 
 SETTINGS = {"max_concurrent_runs": 2}
 LONG = {**TOY, "steps": 100_000}       # trains for minutes unless cancelled

@@ -1,7 +1,6 @@
 """Training runs through HTTP: start (202), limits, progress, SSE, cancel, a killed worker, the finished agent."""
 from __future__ import annotations
 
-import json
 import os
 import signal
 import time
@@ -10,6 +9,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from mocdqn.support import MAX_ATOMS
+
+from ...sse import parse_sse
 
 TOY = {"env": "toy", "utility": "product", "steps": 300, "seed": 0}
 
@@ -31,20 +32,6 @@ def wait(client, run_id, until, timeout=90.0):
             return info
         time.sleep(0.2)
     raise AssertionError(f"run {run_id} did not get there in {timeout}s: {info}")
-
-
-def parse_sse(text: str) -> list[tuple[str, dict]]:
-    events = []
-    for block in text.strip().split("\n\n"):
-        kind, data = None, None
-        for line in block.splitlines():
-            if line.startswith("event: "):
-                kind = line[len("event: "):]
-            elif line.startswith("data: "):
-                data = json.loads(line[len("data: "):])
-        if kind:
-            events.append((kind, data))
-    return events
 
 
 @pytest.mark.parametrize("body,field,words", [
