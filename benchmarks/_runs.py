@@ -28,8 +28,9 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
             print(f"  seed {job['seed']} step {step}: greedy ESR {[round(e.greedy.esr, 4) for e in evs]} "
                   f"(fractions {[round(f, 4) for f in fractions]}), {time.perf_counter() - t0:.0f} s", flush=True)
 
+    support = mocdqn.Support(**job["support"]) if job.get("support") else None
     result = train_run(task, job["utilities"], steps=job["steps"], seed=job["seed"], config=config,
-                       out=job.get("out"), on_eval=on_eval)
+                       support=support, out=job.get("out"), on_eval=on_eval)
     wall = time.perf_counter() - t0
     evals = result.evaluations
     out = {"seed": job["seed"], "wall_s": wall, "steps": job["steps"], "steps_per_s": job["steps"] / wall,

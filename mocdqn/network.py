@@ -59,6 +59,24 @@ class DistributionNetwork(nn.Module):
                 h = torch.relu(h)
         return h.reshape(*h.shape[:-1], self.n_actions, self.n_atoms)
 
+    def forward_actions(self, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Logits of one given action per sample: ``x [B, n_in], actions [B] -> [M, B, K]``.
+
+        Equal to ``forward(x)`` gathered at ``actions``, but the output layer is computed
+        only for the taken actions (samples grouped by action, one batched product per
+        action, see :class:`_TakenActionLayer`), so the training step's forward and backward
+        pass through the widest layer cost 1/A of the full one.
+        """
+        B = x.shape[0]
+        h = x.unsqueeze(0).expand(self.n_learners, B, self.n_in)
+        for layer in self.layers[:-1]:
+            h = torch.relu(layer(h))
+        order = torch.argsort(actions, stable=True)
+        counts = torch.bincount(actions, minlength=self.n_actions).tolist()
+        last = self.layers[-1]
+        out = _TakenActionLayer.apply(h[:, order], last.weight, last.bias, counts, self.n_atoms)
+        return out[:, torch.argsort(order)]
+
     def select(self, learners: list[int]) -> "DistributionNetwork":
         """A new network holding copies of some learners' parameters (e.g. to export one learner)."""
         out = DistributionNetwork(len(learners), self.n_in, self.n_actions, self.n_atoms, self.hidden)
@@ -67,3 +85,45 @@ class DistributionNetwork(nn.Module):
                 mine.weight.copy_(theirs.weight[learners])
                 mine.bias.copy_(theirs.bias[learners])
         return out
+
+
+class _TakenActionLayer(torch.autograd.Function):
+    """``h [M, B, n_h]`` (rows grouped by action, ``counts[a]`` rows of action a) through the
+    output layer's columns of each row's own action: ``[M, B, K]``.
+
+    Autograd through per-action slices of the weight would allocate and zero a full-size
+    gradient per slice; this backward writes each action's block into one gradient.
+    """
+
+    @staticmethod
+    def forward(ctx, h, weight, bias, counts, n_atoms):
+        K = n_atoms
+        out = h.new_empty(h.shape[0], h.shape[1], K)
+        start = 0
+        for a, n in enumerate(counts):
+            if n:
+                cols = slice(a * K, (a + 1) * K)
+                out[:, start:start + n] = torch.baddbmm(bias[:, :, cols], h[:, start:start + n], weight[:, :, cols])
+                start += n
+        ctx.save_for_backward(h, weight)
+        ctx.counts, ctx.K = counts, K
+        return out
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        h, weight = ctx.saved_tensors
+        K = ctx.K
+        grad_h = torch.empty_like(h)
+        grad_w = torch.zeros_like(weight)
+        grad_b = torch.zeros(weight.shape[0], 1, weight.shape[2], dtype=weight.dtype)
+        start = 0
+        for a, n in enumerate(ctx.counts):
+            if n:
+                cols = slice(a * K, (a + 1) * K)
+                rows = slice(start, start + n)
+                g = grad_out[:, rows]
+                grad_h[:, rows] = torch.bmm(g, weight[:, :, cols].transpose(1, 2))
+                grad_w[:, :, cols] = torch.bmm(h[:, rows].transpose(1, 2), g)
+                grad_b[:, :, cols] = g.sum(1, keepdim=True)
+                start += n
+        return grad_h, grad_w, grad_b, None, None

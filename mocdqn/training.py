@@ -96,6 +96,10 @@ class Trainer:
         self.gradient_steps = 0
         self.total_steps = 1  # set by run(); used by the exploration schedule
         self.last_stats: UpdateStats | None = None
+        # The loss needs only the taken actions' logits: with more than two actions the output
+        # layer runs for those alone (benchmarks/update_cost.py); with two, grouping the batch
+        # by action costs more than it saves.
+        self.taken_action_logits = agent.task.n_actions > 2
 
     # ------------------------------------------------------------- behaviour
     def epsilon(self, step: int) -> float:
@@ -164,8 +168,6 @@ class Trainer:
     def update(self, batch: Batch) -> UpdateStats:
         """Algorithm 3 for all M learners at once on one shared batch."""
         agent, cfg = self.agent, self.config
-        B = len(batch.actions)
-        M = agent.n_learners
         gamma = agent.gamma
         accrued = torch.as_tensor(batch.accrued)
         t = torch.as_tensor(batch.t)
@@ -179,9 +181,12 @@ class Trainer:
             p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
             legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
             _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal)
-        logits = agent.network(x)                                                   # [M, B, A, K]
         a = torch.as_tensor(batch.actions)
-        logits_a = logits.gather(2, a[None, :, None, None].expand(M, B, 1, logits.shape[-1]))[:, :, 0]
+        if self.taken_action_logits:
+            logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]
+        else:
+            logits = agent.network(x)                                                 # [M, B, A, K]
+            logits_a = logits.gather(2, a[None, :, None, None].expand(*logits.shape[:2], 1, logits.shape[-1]))[:, :, 0]
         loss_per = -(target * torch.log_softmax(logits_a, dim=-1)).sum(-1).mean(-1)  # [M]
         self.optimizer.zero_grad(set_to_none=True)
         # summing keeps each learner's gradient its own mean loss: learners share nothing

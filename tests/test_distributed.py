@@ -95,3 +95,29 @@ def test_distributed_checkpoint_round_trip_and_nearest_learner(tmp_path):
     assert d.answered_by == "rescalarised"
     np.testing.assert_array_equal(loaded.return_distribution(obs, None, 0, learner=4).probs,
                                   agent.return_distribution(obs, None, 0, learner=4).probs)
+
+
+@pytest.mark.parametrize("n_learners,n_actions,n_atoms", [(1, 2, 7), (3, 4, 50), (5, 4, 650)])
+def test_taken_action_logits_and_gradients_equal_the_full_output_layer(n_learners, n_actions, n_atoms):
+    """The training step computes the output layer for the taken actions only; its logits
+    and every parameter's gradient must equal the full forward pass gathered at them."""
+    from mocdqn.network import DistributionNetwork
+
+    gen = torch.Generator().manual_seed(0)
+    net = DistributionNetwork(n_learners, 12, n_actions, n_atoms, (32, 16), generator=gen)
+    x = torch.randn(64, 12, generator=gen)
+    actions = torch.randint(0, n_actions, (64,), generator=gen)
+    actions[actions == n_actions - 1] = 0        # one action absent from the batch
+    target = torch.softmax(torch.randn(n_learners, 64, n_atoms, generator=gen), -1)
+    full = net(x).gather(2, actions[None, :, None, None].expand(n_learners, 64, 1, n_atoms))[:, :, 0]
+    taken = net.forward_actions(x, actions)
+    assert torch.equal(taken, full)
+    grads = []
+    for logits in (full, taken):
+        loss = -(target * torch.log_softmax(logits, -1)).sum(-1).mean(-1).sum()
+        grads.append(torch.autograd.grad(loss, list(net.parameters())))
+    for g_full, g_taken in zip(*grads):
+        torch.testing.assert_close(g_taken, g_full, rtol=1e-5, atol=1e-7)
+    # the absent action's output columns get exactly zero gradient
+    w_grad = grads[1][-2].view(n_learners, -1, n_actions, n_atoms)
+    assert torch.count_nonzero(w_grad[:, :, n_actions - 1]) == 0
