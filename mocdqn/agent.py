@@ -68,8 +68,13 @@ def mask_illegal(q: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
 
 
 def time_feature_count(task, config: Config) -> int:
-    """Network inputs encoding the decision time: one-hot over 0..horizon, or one scaled number."""
-    return task.horizon + 1 if config.time_features == "onehot" else 1
+    """Network inputs encoding the decision time: one scaled number, or one per step (one-hot over
+    0..horizon, or thermometer: input k is 1 when t >= k, k = 1..horizon)."""
+    if config.time_features == "onehot":
+        return task.horizon + 1
+    if config.time_features == "thermometer":
+        return task.horizon
+    return 1
 
 
 def network_dims(task, support: Support, n_learners: int, config: Config) -> dict:
@@ -215,14 +220,20 @@ class Agent:
     def features(self, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray) -> torch.Tensor:
         """Network input ``[B, n_features + d + n_time]``: observation encoding, accrued return, time.
 
-        Time enters as ``t / horizon`` or, with ``time_features="onehot"``, one-hot over
-        ``0..horizon``: ESR-optimal actions can switch sharply with t (a deadline), which a
-        single scalar input learns slowly from the few early visits of a state.
+        Time enters as ``t / horizon``, or with ``time_features="onehot"`` one-hot over
+        ``0..horizon``, or with ``"thermometer"`` as ``[t >= 1, ..., t >= horizon]``:
+        ESR-optimal actions can switch sharply with t (a deadline), which a single scalar
+        input learns slowly from the few early visits of a state. One-hot keeps every time
+        apart; thermometer codes neighbouring times by inputs that differ in one place, so
+        what holds at the often-visited times carries over to the rare ones.
         """
         enc = torch.as_tensor(self.task.encode_batch(np.asarray(obs)), dtype=torch.float32)
         acc = torch.as_tensor(np.asarray(accrued, dtype=np.float32)) / self.return_scale
         t_np = np.asarray(t)
-        if self.n_time_features == 1:
+        if self.config.time_features == "thermometer":
+            steps = torch.arange(1, self.task.horizon + 1)
+            tt = (torch.as_tensor(t_np)[:, None] >= steps[None, :]).to(torch.float32)
+        elif self.n_time_features == 1:
             tt = torch.as_tensor(t_np.astype(np.float32))[:, None] / float(self.task.horizon)
         else:
             tt = torch.zeros(len(t_np), self.n_time_features)

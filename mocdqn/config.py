@@ -23,7 +23,7 @@ class Config:
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the return-distribution network (ReLU MLP)."""
     time_features: str = "linear"
-    """How the time step enters the network: "linear" (t / horizon) or "onehot" (one input per step 0..horizon)."""
+    """How the time step enters the network: "linear" (t / horizon), "onehot" (one input per step 0..horizon) or "thermometer" (input k is 1 when t >= k)."""
     learning_rate: float = 5e-4
     """Adam step size (at the start of training)."""
     learning_rate_end: float | None = None
@@ -74,8 +74,8 @@ class Config:
             positive_int(name)
         for name in ("learning_starts", "snapshot_every"):
             positive_int(name, allow_zero=True)
-        if self.time_features not in ("linear", "onehot"):
-            raise ConfigError(f"time_features: must be 'linear' or 'onehot', got {self.time_features!r}")
+        if self.time_features not in ("linear", "onehot", "thermometer"):
+            raise ConfigError(f"time_features: must be 'linear', 'onehot' or 'thermometer', got {self.time_features!r}")
         if not self.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):
             raise ConfigError(f"hidden: must be one or more layer widths >= 1, got {self.hidden!r}")
         if any(h > 4096 for h in self.hidden):

@@ -170,3 +170,29 @@ def test_replay_stores_accrued_return_and_time():
     first_episode = np.arange(min(rb.size, 30))
     assert rb.t[0] == 0
     np.testing.assert_allclose(rb.accrued[first_episode, 1], -rb.t[first_episode])
+
+
+@pytest.mark.parametrize("mode,width", [("linear", 1), ("onehot", 101), ("thermometer", 100)])
+def test_time_features_encode_the_decision_time(mode, width, tmp_path):
+    """Each time encoding has its documented width and values (one-hot and thermometer clip
+    t past the horizon), and a checkpoint trained with it loads with the same encoding."""
+    task = mocdqn.make_task("dst")
+    agent = new_agent(task, ["dst-debt:debt=20,deadline=17"], default_config(task.name, time_features=mode))
+    obs = np.zeros((4, 2))
+    t = np.array([0, 1, 17, 250])
+    tt = agent.features(obs, np.zeros((4, 2)), t)[:, -width:].numpy()
+    assert agent.features(obs, np.zeros((4, 2)), t).shape[1] == task.n_features + 2 + width
+    if mode == "linear":
+        np.testing.assert_allclose(tt[:, 0], [0.0, 0.01, 0.17, 2.5], rtol=1e-6)
+    elif mode == "onehot":
+        assert tt.sum(1).tolist() == [1, 1, 1, 1]
+        assert [int(np.argmax(r)) for r in tt] == [0, 1, 17, 100]
+    else:
+        assert tt.sum(1).tolist() == [0, 1, 17, 100]
+        assert tt[2, :17].all() and not tt[2, 17:].any()       # [t >= 1, ..., t >= 17] are 1
+    from mocdqn.checkpoint import save
+    save(agent, tmp_path / "ck")
+    loaded = mocdqn.load(tmp_path / "ck")
+    assert loaded.config.time_features == mode
+    np.testing.assert_array_equal(loaded.features(obs, np.zeros((4, 2)), t).numpy(),
+                                  agent.features(obs, np.zeros((4, 2)), t).numpy())
