@@ -38,6 +38,10 @@ class Config:
     """Environment steps between gradient steps."""
     gradient_steps: int = 1
     """Gradient steps each time training happens."""
+    prioritized_replay: float = 0.0
+    """Priority exponent alpha of proportional prioritised replay (rows drawn by their last cross-entropy^alpha); 0 = uniform replay."""
+    priority_correction: float = 0.4
+    """Importance-sampling exponent beta of prioritised replay at the start; it anneals to 1 over the training budget."""
     relabel_fraction: float = 0.0
     """Fraction of each batch whose accumulated return and time are taken from another random transition (valid: the dynamics ignore them; see mocdqn.replay)."""
     tau: float = 0.01
@@ -94,6 +98,8 @@ class Config:
             in_range("learning_rate_end", 0.0, 1.0)
         in_range("tau", 0.0, 1.0, lo_open=True)
         in_range("relabel_fraction", 0.0, 1.0)
+        in_range("prioritized_replay", 0.0, 1.0)
+        in_range("priority_correction", 0.0, 1.0)
         in_range("temperature", 0.0, 1e6, lo_open=True)
         in_range("epsilon_start", 0.0, 1.0)
         in_range("epsilon_end", 0.0, 1.0)

@@ -23,6 +23,7 @@ class Batch:
     next_obs: np.ndarray     # [B, *obs_shape]
     dones: np.ndarray        # [B] 1.0 where the episode ended (terminated or reached the horizon)
     relabelled: np.ndarray   # [B] bool: accrued return and time taken from another transition
+    weights: np.ndarray | None = None  # [B] importance weights of a prioritised draw (None: uniform)
 
 
 class ReplayBuffer:
@@ -68,8 +69,10 @@ class ReplayBuffer:
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def sample(self, batch_size: int, rng: np.random.Generator, relabel_fraction: float = 0.0) -> Batch:
-        idx = rng.integers(0, self.size, size=batch_size)
+    def sample(self, batch_size: int, rng: np.random.Generator, relabel_fraction: float = 0.0,
+               idx: np.ndarray | None = None, weights: np.ndarray | None = None) -> Batch:
+        if idx is None:
+            idx = rng.integers(0, self.size, size=batch_size)
         accrued, t, dones = self.accrued[idx], self.t[idx], self.dones[idx]
         relabelled = np.zeros(batch_size, dtype=bool)
         if relabel_fraction > 0.0:
@@ -82,4 +85,58 @@ class ReplayBuffer:
             ended = self.terminated[idx] | (t + 1 >= self.horizon)
             dones = np.where(relabelled, ended.astype(np.float32), dones)
         return Batch(idx, self.obs[idx], accrued, t, self.actions[idx], self.rewards[idx],
-                     self.next_obs[idx], dones, relabelled)
+                     self.next_obs[idx], dones, relabelled, weights)
+
+
+class PrioritizedReplayBuffer(ReplayBuffer):
+    """Proportional prioritised replay (Schaul et al. 2016): row i is drawn with probability
+    ``p_i^alpha / sum_j p_j^alpha`` and weighted by ``(N P(i))^-beta`` (normalised by the
+    batch's largest weight) to correct the bias. New rows get the largest priority seen, so
+    each is replayed soon; after a gradient step the trainer sets the drawn rows' priorities
+    to their cross-entropy (mean over learners). Rare transitions that are still badly fitted,
+    such as the deep, early visits of Deep-Sea-Treasure, are replayed more often.
+
+    The priorities live in a sum tree (a binary tree of partial sums over a power-of-two
+    number of leaves); drawing a batch and updating its priorities are vectorised over the
+    batch, one numpy operation per tree level.
+    """
+
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], n_objectives: int, horizon: int | None = None,
+                 alpha: float = 0.6, epsilon: float = 1e-3):
+        super().__init__(capacity, obs_shape, n_objectives, horizon)
+        self.alpha, self.epsilon = float(alpha), float(epsilon)
+        self.leaves = 1 << max(0, int(capacity - 1).bit_length())
+        self.tree = np.zeros(2 * self.leaves, dtype=np.float64)
+        self.max_priority = 1.0
+
+    def _set(self, idx: np.ndarray, values: np.ndarray) -> None:
+        nodes = np.asarray(idx, dtype=np.int64) + self.leaves
+        self.tree[nodes] = values
+        while nodes[0] > 1:
+            nodes = np.unique(nodes // 2)
+            self.tree[nodes] = self.tree[2 * nodes] + self.tree[2 * nodes + 1]
+
+    def add(self, *args, **kwargs) -> None:
+        i = self.position
+        super().add(*args, **kwargs)
+        self._set(np.array([i]), np.array([self.max_priority ** self.alpha]))
+
+    def draw(self, batch_size: int, rng: np.random.Generator, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        """Rows (one per equal slice of the total priority) and their importance weights."""
+        total = self.tree[1]
+        u = (np.arange(batch_size) + rng.random(batch_size)) * (total / batch_size)
+        nodes = np.ones(batch_size, dtype=np.int64)
+        while nodes[0] < self.leaves:
+            left = 2 * nodes
+            right = u > self.tree[left]
+            u = np.where(right, u - self.tree[left], u)
+            nodes = left + right
+        idx = np.minimum(nodes - self.leaves, self.size - 1)
+        prob = self.tree[idx + self.leaves] / total
+        weights = (self.size * np.maximum(prob, 1e-12)) ** (-beta)
+        return idx, (weights / weights.max()).astype(np.float32)
+
+    def update_priorities(self, idx: np.ndarray, priorities: np.ndarray) -> None:
+        p = np.asarray(priorities, dtype=np.float64) + self.epsilon
+        self.max_priority = max(self.max_priority, float(p.max()))
+        self._set(idx, p ** self.alpha)

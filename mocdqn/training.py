@@ -28,7 +28,7 @@ from .agent import Agent, expected_utilities, mask_illegal, softmax_policy, tran
 from .config import Config
 from .evaluation import Evaluation, evaluate
 from .projection import project
-from .replay import Batch, ReplayBuffer
+from .replay import Batch, PrioritizedReplayBuffer, ReplayBuffer
 from .support import Support
 
 
@@ -86,7 +86,11 @@ class Trainer:
         self.env = agent.task.make_env()
         obs, _ = self.env.reset(seed=seed)
         self.obs_shape = np.asarray(obs).shape
-        self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives, agent.task.horizon)
+        if self.config.prioritized_replay > 0:
+            self.replay = PrioritizedReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives,
+                                                  agent.task.horizon, alpha=self.config.prioritized_replay)
+        else:
+            self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives, agent.task.horizon)
         self.gamma_np = np.asarray(agent.task.gamma, dtype=np.float64)
         self._obs = obs
         self._accrued = np.zeros(agent.task.n_objectives)
@@ -187,7 +191,12 @@ class Trainer:
         else:
             logits = agent.network(x)                                                 # [M, B, A, K]
             logits_a = logits.gather(2, a[None, :, None, None].expand(*logits.shape[:2], 1, logits.shape[-1]))[:, :, 0]
-        loss_per = -(target * torch.log_softmax(logits_a, dim=-1)).sum(-1).mean(-1)  # [M]
+        ce = -(target * torch.log_softmax(logits_a, dim=-1)).sum(-1)                 # [M, B]
+        if batch.weights is not None:
+            loss_per = (ce * torch.as_tensor(batch.weights)).mean(-1)                 # [M]
+            self.replay.update_priorities(batch.indices, ce.detach().mean(0).numpy())
+        else:
+            loss_per = ce.mean(-1)                                                    # [M]
         self.optimizer.zero_grad(set_to_none=True)
         # summing keeps each learner's gradient its own mean loss: learners share nothing
         loss_per.sum().backward()
@@ -196,6 +205,16 @@ class Trainer:
         self._soft_update(cfg.tau)
         self.gradient_steps += 1
         return UpdateStats(loss_per.detach().numpy(), norms)
+
+    def sample(self, step: int) -> Batch:
+        """One shared batch: uniform, or prioritised with the importance exponent annealed to 1."""
+        cfg = self.config
+        if isinstance(self.replay, PrioritizedReplayBuffer):
+            frac = min(1.0, step / max(1, self.total_steps))
+            beta = cfg.priority_correction + frac * (1.0 - cfg.priority_correction)
+            idx, weights = self.replay.draw(cfg.batch_size, self.rng, beta)
+            return self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction, idx=idx, weights=weights)
+        return self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction)
 
     def _set_learning_rate(self, step: int) -> None:
         cfg = self.config
@@ -237,7 +256,7 @@ class Trainer:
             if step > cfg.learning_starts and step % cfg.train_frequency == 0:
                 self._set_learning_rate(step)
                 for _ in range(cfg.gradient_steps):
-                    self.last_stats = self.update(self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction))
+                    self.last_stats = self.update(self.sample(step))
             self.agent.steps = step
             if on_step is not None:
                 on_step(step, self)
