@@ -205,3 +205,14 @@ def test_train_a_baseline_through_the_cli(capsys, tmp_path):
     code, _, err = run_main(capsys, "train", "toy", "--utility", "product", "--utility", "max", "--algo", "eupg",
                             "--steps", "10", "--out", str(tmp_path / "x"))
     assert code == 2 and "utility:" in err
+
+
+def test_output_into_a_closed_pipe_ends_quietly():
+    """`mocdqn reproduce all --list | head -1`: the reader has gone; no traceback, exit 0."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)                      # every write now fails with EPIPE
+    proc = subprocess.Popen([sys.executable, "-m", "mocdqn.cli", "reproduce", "all", "--list"],
+                            stdout=write_end, stderr=subprocess.PIPE)
+    os.close(write_end)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and b"Traceback" not in err and b"BrokenPipe" not in err, err.decode()
