@@ -21,7 +21,7 @@ import torch
 
 import mocdqn
 from mocdqn.envs.tasks import make_task
-from mocdqn.experiments import DST_DEADLINE_FAMILY, TABLE1_UTILITIES
+from mocdqn.experiments import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT, TABLE1_UTILITIES
 from mocdqn.support import Support
 from mocdqn.training import Trainer, new_agent
 from mocdqn.utilities import expand_family
@@ -34,7 +34,7 @@ SETTINGS = [
     ("DST, debt 20 / deadline 19 (M=1)", dict(name="deep-sea-treasure"), ["dst-debt:debt=20,deadline=19"], None, {}),
     ("DST family, deadlines 15..19 (M=5)", dict(name="deep-sea-treasure"),
      [u.spec for u in expand_family(DST_DEADLINE_FAMILY, n_objectives=2)],
-     dict(v_min=(0, -25), v_max=(24, 0), n_atoms=(25, 26)), dict(time_features="onehot")),
+     DST_FAMILY_SUPPORT, DST_FAMILY_CONFIG),
 ]
 
 

@@ -38,6 +38,8 @@ class Config:
     """Environment steps between gradient steps."""
     gradient_steps: int = 1
     """Gradient steps each time training happens."""
+    n_step: int = 1
+    """Multi-step targets: up to n stored rewards before bootstrapping, cut for each learner at the first stored action that is not its own greedy action (so each learner's target follows its own greedy policy); 1 = one-step."""
     prioritized_replay: float = 0.0
     """Priority exponent alpha of proportional prioritised replay (rows drawn by their last cross-entropy^alpha); 0 = uniform replay."""
     priority_correction: float = 0.4
@@ -74,8 +76,10 @@ class Config:
                 bound = ">= 0" if allow_zero else ">= 1"
                 raise ConfigError(f"{name}: must be a whole number {bound}, got {v!r}")
 
-        for name in ("batch_size", "buffer_size", "train_frequency", "gradient_steps", "eval_every", "eval_episodes"):
+        for name in ("batch_size", "buffer_size", "train_frequency", "gradient_steps", "eval_every", "eval_episodes", "n_step"):
             positive_int(name)
+        if self.n_step > 32:
+            raise ConfigError(f"n_step: must be <= 32, got {self.n_step!r}")
         for name in ("learning_starts", "snapshot_every"):
             positive_int(name, allow_zero=True)
         if self.time_features not in ("linear", "onehot", "thermometer"):

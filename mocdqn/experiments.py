@@ -22,15 +22,20 @@ TABLE1_UTILITIES: tuple[str, ...] = (
 #: Deep-Sea-Treasure family of the dashboard and of issue #3: debt 20, deadlines 15 to 19.
 DST_DEADLINE_FAMILY = "dst-debt:debt=20,deadline=15..19"
 
-#: Its support: treasures 0..24 and a time axis of 26 atoms, -25..0 (one atom per step, past
-#: every deadline of the family; the default -50..0 doubles the cost of an update for
-#: nothing these utilities can tell apart).
-DST_FAMILY_SUPPORT = dict(v_min=(0.0, -25.0), v_max=(24.0, 0.0), n_atoms=(25, 26))
+#: Its support. Treasure axis: 19.9 to 23.7 in steps of 0.1 (the map's precision), so the
+#: treasures worth the debt (20.3, 22.4, 23.7) sit exactly on atoms instead of being split
+#: between two (a learned 0.45/0.55 split where the projection gives 0.6/0.4 moves the
+#: expected utility by 0.15, more than deadline 16's margin of 0.1); every treasure under
+#: the debt clips to 19.9, which every utility of this family scores as the penalty (so
+#: this support is for debt 20: a debt under 19.9 would need the full 0..24 axis). Time
+#: axis: -25..0, one atom per step, past every deadline of the family.
+DST_FAMILY_SUPPORT = dict(v_min=(19.9, -25.0), v_max=(23.7, 0.0), n_atoms=(39, 26))
 
 #: Its hyper-parameters beyond the Deep-Sea-Treasure defaults. The optimal continuation
 #: switches sharply with time (at cell (6, 8) three steps down to 22.4 when on time for
 #: deadline 17, left to 20.3 when late), which a single t / horizon input blends across
-#: neighbouring times: one input per time step keeps them apart. Margins are small (deadline
-#: 16: 22.4 one step late is worth 0.4 against 20.3 on time, 0.3), so the step size anneals
-#: to 1e-4 over the budget to let the categorical fits settle.
-DST_FAMILY_CONFIG = dict(time_features="onehot", learning_rate_end=1e-4)
+#: neighbouring times; thermometer-coded time keeps the switch representable and lets the
+#: rare early visits of a cell share what the later ones teach. Margins are small, so the
+#: step size anneals to 1e-4 over the budget to let the categorical fits settle.
+#: docs/dst-family.md has the experiments behind these choices, and what still fails.
+DST_FAMILY_CONFIG = dict(time_features="thermometer", learning_rate_end=1e-4)

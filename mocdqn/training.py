@@ -68,6 +68,91 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
     return a_star, target
 
 
+def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, batch: Batch, n: int
+                  ) -> torch.Tensor:
+    r"""Multi-step categorical targets ``[M, B, K]``, each learner's cut at its own greedy policy.
+
+    From the sampled transition ``(s_0, a_0, r_0, s_1)`` the chain follows the stored
+    transitions of the same episode, ``(s_k, a_k, r_k, s_{k+1})``, carrying the (possibly
+    relabelled) conditioning along: ``G_k = G_{k-1} + gamma^(t_{k-1}) r_{k-1}``,
+    ``t_k = t_0 + k``, the episode ending where the environment terminated or ``t_k + 1``
+    reaches the horizon. For learner m the chain stops at the first ``k >= 1`` where the
+    stored ``a_k`` is not m's greedy action at ``(s_k, G_k, t_k)`` (or after ``n`` rewards,
+    or at the episode's end); with ``h`` rewards kept the target is
+
+    .. math:: \Phi\Big(\sum_{k<h} \gamma^k r_k + \gamma^h Z(s_h, a^*_m)\Big),
+
+    ``a*_m`` m's greedy action at ``s_h`` (no bootstrap if the episode ended). Every kept
+    action is m's own choice, so the target is a sample of m's greedy policy's return, as
+    the one-step target is, whichever learner's proposal or exploration generated the data.
+    """
+    gamma = agent.gamma                                                          # [d]
+    M, B, K = agent.n_learners, len(batch.actions), agent.support.n_total
+    cap = replay.capacity
+    # rows written after row i (the chain must not run into older or unwritten rows)
+    newer = (replay.position - 1 - batch.indices) % cap
+    obs_seq, acc_seq, t_seq, r_seq, a_seq, avail_seq, done_seq = [], [], [], [], [], [], []
+    acc = torch.as_tensor(batch.accrued, dtype=torch.float32)
+    t = torch.as_tensor(batch.t)
+    alive = torch.ones(B, dtype=torch.bool)
+    done = torch.as_tensor(batch.dones) > 0.5
+    reward = torch.as_tensor(batch.rewards)
+    next_obs = batch.next_obs
+    for k in range(1, n + 1):
+        acc = acc + gamma[None, :] ** t.float()[:, None] * reward                # G_k
+        t = t + 1
+        alive = alive & ~done                                                     # s_k exists in this episode
+        obs_seq.append(next_obs)
+        acc_seq.append(acc)
+        t_seq.append(t)
+        if k == n:
+            break
+        idx = (batch.indices + k) % cap
+        alive = alive & torch.as_tensor(k <= newer)                               # and its transition is stored
+        avail_seq.append(alive)
+        a_seq.append(torch.as_tensor(replay.actions[idx]))
+        reward = torch.as_tensor(replay.rewards[idx])
+        r_seq.append(reward)
+        done = torch.as_tensor(replay.terminated[idx]) | (t + 1 >= replay.horizon)
+        done_seq.append(done)
+        next_obs = replay.next_obs[idx]
+    # every learner's greedy action at s_1 .. s_n: one forward pass over the n states
+    obs_all = np.concatenate(obs_seq)
+    acc_all = torch.cat(acc_seq)
+    t_all = torch.cat(t_seq)
+    x = agent.features(obs_all, acc_all.numpy(), t_all.numpy())
+    p_all = torch.softmax(target_net(x), dim=-1)                                 # [M, nB, A, K]
+    p_sel = torch.softmax(select_net(x), dim=-1) if select_net is not None else p_all
+    q = expected_utilities(p_sel, translated_atoms(agent.atoms, acc_all, t_all, gamma), agent.utilities)
+    if agent.task.has_action_mask:
+        q = mask_illegal(q, agent.legal(obs_all))
+    greedy = q.argmax(-1).view(M, n, B)                                          # [M, n, B]
+    # h = rewards kept per learner: 1 + the leading run of k >= 1 whose stored action is greedy
+    keep = torch.ones(M, B, dtype=torch.bool)
+    h = torch.ones(M, B, dtype=torch.long)
+    for k in range(1, n):
+        follows = avail_seq[k - 1][None, :] & (a_seq[k - 1][None, :] == greedy[:, k - 1])
+        keep = keep & follows
+        h = h + keep.long()
+    # discounted reward sums and the episode end after h rewards
+    rewards = [torch.as_tensor(batch.rewards)] + r_seq                           # n x [B, d]
+    dones = [torch.as_tensor(batch.dones) > 0.5] + done_seq                     # n x [B]
+    R = torch.zeros(M, B, gamma.shape[0])
+    ended = torch.zeros(M, B, dtype=torch.bool)
+    for k in range(n):
+        take = (h > k)[:, :, None].to(R.dtype)                                   # [M, B, 1]
+        R = R + take * (gamma ** k)[None, None, :] * rewards[k][None].to(R.dtype)
+        ended = ended | ((h == k + 1) & dones[k][None, :])
+    # bootstrap from s_h with m's greedy action there
+    flat = ((h - 1) * B + torch.arange(B)[None, :])                              # [M, B] rows of the nB states
+    a_star = greedy.view(M, n * B).gather(1, flat)                               # [M, B]
+    p_h = p_all.gather(1, flat[:, :, None, None].expand(M, B, p_all.shape[2], K))  # [M, B, A, K]
+    p_star = p_h.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
+    disc = (gamma[None, None, :] ** h[:, :, None].to(gamma.dtype)) * (~ended)[:, :, None].to(gamma.dtype)
+    return project(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1),
+                   agent.support).reshape(M, B, K)
+
+
 class Trainer:
     """Owns everything training needs beyond the agent: target network, optimiser, replay, RNG, env."""
 
@@ -181,10 +266,14 @@ class Trainer:
         x = agent.features(batch.obs, batch.accrued, batch.t)
         x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
         with torch.no_grad():
-            p_next = torch.softmax(self.target(x_next), dim=-1)                     # [M, B, A, K]
-            p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
-            legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
-            _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal)
+            if cfg.n_step > 1:
+                target = nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
+                                       self.replay, batch, cfg.n_step)
+            else:
+                p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
+                p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
+                legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
+                _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal)
         a = torch.as_tensor(batch.actions)
         if self.taken_action_logits:
             logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]
