@@ -5,8 +5,8 @@
 The loss of a step needs only the logits of each sample's taken action, ``[M, B, K]``,
 but the straightforward way computes the whole output layer ``[M, B, A, K]`` and gathers
 (every action's K logits forward, and their gradients backward). The trainer runs the
-output layer for the taken actions alone (``DistributionNetwork.forward_actions``) when
-the task has more than two actions (``Trainer.taken_action_logits``), as this shows pays.
+output layer for the taken actions alone (``DistributionNetwork.forward_actions``) where
+this shows it pays: several learners and more than two actions (``Trainer.taken_action_logits``).
 Side by side in one run, on the same batches, for the settings of the paper's
 experiments: ms per update (target network, bootstrap action, projection, loss,
 backward and Adam included), and the largest difference of the resulting parameters.
@@ -52,6 +52,7 @@ def main() -> None:
         cfg = mocdqn.default_config(task.name, **overrides)
         support = Support(**support_kw) if support_kw else None
         trainer = Trainer(new_agent(task, utilities, cfg, support, seed=0), seed=0)
+        used = "taken" if trainer.taken_action_logits else "full"
         trainer.total_steps = 10**6
         for step in range(1, 3001):
             trainer.env_step(step)
@@ -75,7 +76,6 @@ def main() -> None:
             params[mode] = [q.detach().clone() for q in net.parameters()]
         diff = max(float((a - b).abs().max()) for a, b in zip(params["full"], params["taken"]))
         A, K = task.n_actions, trainer.agent.support.n_total
-        used = "taken" if task.n_actions > 2 else "full"
         print(f"{name:<40} {f'{A} x {K}':>9} {times['full']:>11.2f} {times['taken']:>11.2f} "
               f"{times['full'] / times['taken']:>8.2f}x {diff:>11.2e}  (trainer uses: {used})")
 

@@ -185,10 +185,11 @@ class Trainer:
         self.gradient_steps = 0
         self.total_steps = 1  # set by run(); used by the exploration schedule
         self.last_stats: UpdateStats | None = None
-        # The loss needs only the taken actions' logits: with more than two actions the output
-        # layer runs for those alone (benchmarks/update_cost.py); with two, grouping the batch
-        # by action costs more than it saves.
-        self.taken_action_logits = agent.task.n_actions > 2
+        # The loss needs only the taken actions' logits. With several learners and more than two
+        # actions the output layer runs for those alone; otherwise grouping the batch by action
+        # costs more than it saves (benchmarks/update_cost.py: DST family 1.13x, DST with one
+        # learner 0.95x, Fruit-Tree 0.9x).
+        self.taken_action_logits = agent.task.n_actions > 2 and agent.n_learners > 1
 
     # ------------------------------------------------------------- behaviour
     def epsilon(self, step: int) -> float:
