@@ -37,19 +37,24 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
            "evaluations": [e.to_json() for e in evals], "curve": curve, "learner_curves": learner_curves,
            "first_step_at_099": next((s for s, f in curve if f >= 0.99), None)}
     if job.get("paths"):
-        from mocdqn.evaluation import greedy_path
-        from mocdqn.oracle import exact_optimum
-
-        paths = []
-        for m, u in enumerate(result.agent.utilities):
-            path = greedy_path(result.agent, learner=m)
-            last = path[-1]
-            reached = [a + (task.gamma[j] ** last.t) * r for j, (a, r) in enumerate(zip(last.accrued, last.reward))]
-            opt = exact_optimum(task, u)
-            paths.append({"learner": m, "utility": u.spec, "reached": reached, "steps": len(path),
-                          "optimal_return": list(opt.final_return), "optimum": opt.value})
-        out["paths"] = paths
+        out["paths"] = learner_paths(result.agent)
     return out
+
+
+def learner_paths(agent) -> list[dict[str, Any]]:
+    """Every learner's greedy path from the start state: the return it reaches, against the exact optimum."""
+    from mocdqn.evaluation import greedy_path
+    from mocdqn.oracle import exact_optimum
+
+    paths = []
+    for m, u in enumerate(agent.utilities):
+        path = greedy_path(agent, learner=m)
+        last = path[-1]
+        reached = [a + (agent.task.gamma[j] ** last.t) * r for j, (a, r) in enumerate(zip(last.accrued, last.reward))]
+        opt = exact_optimum(agent.task, u)
+        paths.append({"learner": m, "utility": u.spec, "reached": reached, "steps": len(path),
+                      "optimal_return": list(opt.final_return), "optimum": opt.value})
+    return paths
 
 
 def common_arguments(p) -> None:

@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _runs import common_arguments, parse_overrides, run_seeds, seed_jobs  # noqa: E402
+from _runs import common_arguments, learner_paths, parse_overrides, run_seeds, seed_jobs  # noqa: E402
 
 from mocdqn.experiments import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT  # noqa: E402
 from mocdqn.utilities import expand_family  # noqa: E402
@@ -33,18 +33,10 @@ from mocdqn.utilities import expand_family  # noqa: E402
 def checkpoint_paths(directory: str) -> dict:
     """Greedy path of every learner of a trained family checkpoint, against the oracle."""
     import mocdqn
-    from mocdqn.oracle import exact_optimum
 
     agent = mocdqn.load(directory)
-    paths = []
-    for m, u in enumerate(agent.utilities):
-        path = mocdqn.greedy_path(agent, learner=m)
-        last = path[-1]
-        reached = [a + (agent.task.gamma[j] ** last.t) * r for j, (a, r) in enumerate(zip(last.accrued, last.reward))]
-        opt = exact_optimum(agent.task, u)
-        paths.append({"learner": m, "utility": u.spec, "reached": reached, "steps": len(path),
-                      "optimal_return": list(opt.final_return), "optimum": opt.value})
-    return {"seed": agent.seed, "steps": agent.steps, "paths": paths, **eval_history(Path(directory) / "eval.csv")}
+    return {"seed": agent.seed, "steps": agent.steps, "paths": learner_paths(agent),
+            **eval_history(Path(directory) / "eval.csv")}
 
 
 def eval_history(csv_path: Path) -> dict:

@@ -91,12 +91,13 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     cap = replay.capacity
     # rows written after row i (the chain must not run into older or unwritten rows)
     newer = (replay.position - 1 - batch.indices) % cap
-    obs_seq, acc_seq, t_seq, r_seq, a_seq, avail_seq, done_seq = [], [], [], [], [], [], []
+    obs_seq, acc_seq, t_seq, a_seq, avail_seq = [], [], [], [], []
     acc = torch.as_tensor(batch.accrued, dtype=torch.float32)
     t = torch.as_tensor(batch.t)
     alive = torch.ones(B, dtype=torch.bool)
     done = torch.as_tensor(batch.dones) > 0.5
     reward = torch.as_tensor(batch.rewards)
+    r_seq, done_seq = [reward], [done]                                           # step 0, then 1 .. n-1
     next_obs = batch.next_obs
     for k in range(1, n + 1):
         acc = acc + gamma[None, :] ** t.float()[:, None] * reward                # G_k
@@ -135,14 +136,12 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
         keep = keep & follows
         h = h + keep.long()
     # discounted reward sums and the episode end after h rewards
-    rewards = [torch.as_tensor(batch.rewards)] + r_seq                           # n x [B, d]
-    dones = [torch.as_tensor(batch.dones) > 0.5] + done_seq                     # n x [B]
     R = torch.zeros(M, B, gamma.shape[0])
     ended = torch.zeros(M, B, dtype=torch.bool)
     for k in range(n):
         take = (h > k)[:, :, None].to(R.dtype)                                   # [M, B, 1]
-        R = R + take * (gamma ** k)[None, None, :] * rewards[k][None].to(R.dtype)
-        ended = ended | ((h == k + 1) & dones[k][None, :])
+        R = R + take * (gamma ** k)[None, None, :] * r_seq[k][None].to(R.dtype)
+        ended = ended | ((h == k + 1) & done_seq[k][None, :])
     # bootstrap from s_h with m's greedy action there
     flat = ((h - 1) * B + torch.arange(B)[None, :])                              # [M, B] rows of the nB states
     a_star = greedy.view(M, n * B).gather(1, flat)                               # [M, B]
@@ -258,19 +257,18 @@ class Trainer:
     def update(self, batch: Batch) -> UpdateStats:
         """Algorithm 3 for all M learners at once on one shared batch."""
         agent, cfg = self.agent, self.config
-        gamma = agent.gamma
-        accrued = torch.as_tensor(batch.accrued)
-        t = torch.as_tensor(batch.t)
-        rewards = torch.as_tensor(batch.rewards)
-        dones = torch.as_tensor(batch.dones)
-        next_accrued = accrued + gamma[None, :] ** t.float()[:, None] * rewards
         x = agent.features(batch.obs, batch.accrued, batch.t)
-        x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
         with torch.no_grad():
             if cfg.n_step > 1:
                 target = nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
                                        self.replay, batch, cfg.n_step)
             else:
+                gamma = agent.gamma
+                t = torch.as_tensor(batch.t)
+                rewards = torch.as_tensor(batch.rewards)
+                dones = torch.as_tensor(batch.dones)
+                next_accrued = torch.as_tensor(batch.accrued) + gamma[None, :] ** t.float()[:, None] * rewards
+                x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
                 p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
                 p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
                 legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
