@@ -28,7 +28,7 @@ import statistics
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Generator, Iterable, Sequence
 
 from .experiments import TABLE1_UTILITIES
 
@@ -246,8 +246,36 @@ def _write_result(out: Path, spec: RunSpec, result: dict) -> None:
     atomic_write_bytes(path, (json.dumps(result) + "\n").encode())
 
 
-def _local_backend(specs: list[RunSpec], jobs: int) -> Iterable[tuple[RunSpec, dict | BaseException]]:
+def _exit_with_parent(parent: int) -> None:
+    """Pool-worker initializer: the worker ends as soon as the sweep's process is gone.
+
+    A worker otherwise outlives a driver killed by a signal it cannot catch (SIGKILL, the
+    OOM killer) and keeps its core busy with a run whose result nobody will write.
+    """
+    import os
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+class _Terminated(SystemExit):
+    """SIGTERM, raised in the driver so that the pool's runs in flight are stopped."""
+
+
+def _raise_terminated(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    raise _Terminated(128 + signum)
+
+
+def _local_backend(specs: list[RunSpec], jobs: int) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
     import multiprocessing as mp
+    import os
+    import signal
+    import threading
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     if jobs == 1:
@@ -257,21 +285,31 @@ def _local_backend(specs: list[RunSpec], jobs: int) -> Iterable[tuple[RunSpec, d
             except Exception as exc:  # noqa: BLE001 - reported per run, the sweep goes on
                 yield s, exc
         return
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(execute, s.to_json()): s for s in specs}
-        try:
-            for fut in as_completed(futures):
-                exc = fut.exception()
-                yield futures[fut], (exc if exc is not None else fut.result())
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()  # Ctrl-C: stop the runs in flight; finished ones are already on disk
-            raise
+    # SIGTERM (kill, a batch system's time limit) takes the same path as Ctrl-C: the runs
+    # in flight are stopped; results already written stay, and a restart resumes the rest.
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                                 initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
+            futures = {pool.submit(execute, s.to_json()): s for s in specs}
+            try:
+                for fut in as_completed(futures):
+                    exc = fut.exception()
+                    yield futures[fut], (exc if exc is not None else fut.result())
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()  # stop the runs in flight; finished ones are already on disk
+                raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
-def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None) -> Iterable[tuple[RunSpec, dict | BaseException]]:
+def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the extra
@@ -317,14 +355,17 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
     skipped = [s.run_id for s in specs if s not in todo]
     executed, failed = [], {}
     stream = _local_backend(todo, jobs) if backend == "local" else _ray_backend(todo, jobs, address)
-    for spec, res in stream:
-        if isinstance(res, BaseException):
-            failed[spec.run_id] = f"{type(res).__name__}: {res}"
-            continue
-        _write_result(out, spec, res)
-        executed.append(spec.run_id)
-        if on_result is not None:
-            on_result(spec, res)
+    try:
+        for spec, res in stream:
+            if isinstance(res, BaseException):
+                failed[spec.run_id] = f"{type(res).__name__}: {res}"
+                continue
+            _write_result(out, spec, res)
+            executed.append(spec.run_id)
+            if on_result is not None:
+                on_result(spec, res)
+    finally:
+        stream.close()  # an exception here (Ctrl-C, SIGTERM) stops the backend's runs now, not at exit
     outputs = report(specs, out) if write_reports else []
     return SweepReport(executed, skipped, failed, outputs, time.perf_counter() - t0)
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -200,3 +201,75 @@ def test_results_markdown_keeps_experiments_of_earlier_sweeps_into_the_same_fold
     run_sweep(_toy_specs()[:1], tmp_path)
     text = (tmp_path / "results.md").read_text()
     assert text.index("## Figure 2") < text.index("## Figure 3a")
+
+
+# ------------------------------------------------------------------------------ stopping a sweep
+_DRIVER = """
+import sys
+from mocdqn.reproduce import RunSpec, run_sweep
+quick = RunSpec("fig3a", "nsw-q", "toy", ("product",), 50, 0, 50, 5)
+long = [RunSpec("fig3a", "mo-cdqn", "toy", ("product",), 10**7, s, 10**6, 5) for s in (0, 1)]
+run_sweep([quick] + long, sys.argv[1], jobs=2, write_reports=False)
+"""
+
+
+def _pool_workers(parent: int) -> list[int]:
+    """Pids of the spawn-pool workers whose parent is ``parent`` (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == parent and b"spawn_main" in cmd:
+            out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
+def test_a_killed_sweep_leaves_no_run_behind_and_keeps_the_finished_ones(tmp_path, how):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    driver = subprocess.Popen([sys.executable, "-c", _DRIVER, str(tmp_path)])
+    quick = RunSpec("fig3a", "nsw-q", "toy", ("product",), 50, 0, 50, 5)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # the quick run is stored and both long runs are training
+            workers = _pool_workers(driver.pid)
+            if load_result(tmp_path, quick) is not None and len(workers) == 2:
+                break
+            assert driver.poll() is None, "the sweep ended before it could be stopped"
+            time.sleep(0.2)
+        else:
+            pytest.fail(f"no stored quick run and two workers within 120 s (workers {workers})")
+        time.sleep(2.0)  # the long runs are in their training loops
+        driver.send_signal(getattr(signal, how))
+        code = driver.wait(timeout=30)
+        assert code == (-signal.SIGKILL if how == "SIGKILL" else 128 + signal.SIGTERM)
+        end = time.monotonic() + 15
+        while any(_alive(w) for w in workers) and time.monotonic() < end:
+            time.sleep(0.2)
+        assert not [w for w in workers if _alive(w)], f"pool workers outlived the sweep after {how}"
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+        for w in workers + _pool_workers(driver.pid):  # orphans, if the test failed
+            if _alive(w):
+                os.kill(w, 9)
+    # the finished run is kept, the stopped ones are not stored, and a restart would redo only them
+    assert load_result(tmp_path, quick) is not None
+    assert sorted(p.name for p in (tmp_path / "runs" / "fig3a").iterdir()) == ["nsw-q"]
