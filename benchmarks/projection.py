@@ -5,6 +5,10 @@
 Both run in the same process on the same random inputs (B = 64, rewards in [-2, 2],
 discount 0.9, some terminal rows); the max absolute difference between their outputs
 is printed as a check that they compute the same thing.
+
+Second table: M learners' targets for one shared batch (Distributed MO-CDQN). The rows'
+projection matrices depend only on the transition, so ``project`` takes ``[M, B, K]`` and
+builds them once; the straightforward call repeats every row M times (``[M * B, K]``).
 """
 from __future__ import annotations
 
@@ -17,6 +21,10 @@ from mocdqn.projection import project, project_scatter
 from mocdqn.support import Support
 
 CASES = [(2, 51, 64), (3, 21, 64), (4, 11, 64)]
+#: (name, v_min, v_max, n_atoms, M): the supports of the multi-learner experiments
+SHARED_CASES = [("DST family, deadlines 15..19", [19.9, -25.0], [23.7, 0.0], [39, 26], 5),
+                ("Fruit-Tree 2 obj, Table 1", [0.0, 0.0], [11.0, 11.0], [12, 12], 5),
+                ("Fruit-Tree 2 obj, 10 learners", [0.0, 0.0], [11.0, 11.0], [12, 12], 10)]
 
 
 def time_ms(fn, repeats: int) -> float:
@@ -54,6 +62,24 @@ def main() -> None:
         diff = (a - b).abs().max().item()
         mass = (a.sum(1) - 1).abs().max().item()
         print(f"{d:>2} {n:>3} {support.n_total:>6} {B:>3} | {t_proj:>10.3f} {t_scat:>10.2f} {t_scat / t_proj:>7.0f}x | {diff:.1e}    {mass:.1e}")
+    B = 64
+    print()
+    print(f"{'M learners, one batch (B = 64, float32)':<32} {'K':>5} {'M':>3} | {'rows repeated':>13} {'shared':>7} "
+          f"{'speed-up':>8} | max |diff|")
+    for name, lo, hi, n_atoms, M in SHARED_CASES:
+        support = Support(v_min=lo, v_max=hi, n_atoms=n_atoms)
+        probs = torch.rand(M, B, support.n_total, generator=gen).softmax(-1)
+        span = torch.tensor(hi) - torch.tensor(lo)
+        rewards = (torch.rand(B, len(lo), generator=gen) - 0.5) * span / 4
+        discounts = torch.ones(B, len(lo))
+        discounts[: B // 8] = 0.0
+        flat, rep_r, rep_d = probs.reshape(M * B, -1), rewards.repeat(M, 1), discounts.repeat(M, 1)
+        a = project(flat, rep_r, rep_d, support).reshape(M, B, -1)
+        b = project(probs, rewards, discounts, support)
+        t_rep = time_ms(lambda: project(flat, rep_r, rep_d, support), args.repeats)
+        t_shared = time_ms(lambda: project(probs, rewards, discounts, support), args.repeats)
+        print(f"{name:<32} {support.n_total:>5} {M:>3} | {t_rep:>10.3f} ms {t_shared:>7.3f} {t_rep / t_shared:>7.2f}x | "
+              f"{(a - b).abs().max().item():.1e}")
 
 
 if __name__ == "__main__":

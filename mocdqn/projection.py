@@ -53,12 +53,14 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
     """Project ``r + discount * Z`` onto ``support`` (exact multilinear split).
 
     Args:
-        probs: ``[B, K]`` source distributions over the joint atoms (C order).
+        probs: ``[B, K]`` source distributions over the joint atoms (C order), or
+            ``[G, B, K]``: G groups (e.g. learners) of distributions for the same B
+            transitions, which share each row's projection matrices (built once, not G times).
         rewards: ``[B, d]`` rewards.
         discounts: ``[B, d]`` per-objective discounts, 0 where the transition is terminal.
         support: the grid, with ``K = prod(n_atoms)``.
     Returns:
-        ``[B, K]`` projected distributions (same dtype as ``probs``); each row keeps its mass.
+        Projected distributions shaped like ``probs`` (same dtype); each row keeps its mass.
 
     Worked example (Dopamine's C51 test): onto the grid [3..7], source weights
     [.1, .2, .3, .2, .2], reward -6, discount 2 shift the atoms to [0, 2, 4, 6, 8]:
@@ -68,7 +70,10 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
     >>> project(p, torch.tensor([[-6.]]), torch.tensor([[2.]]), s).tolist()  # doctest: +ELLIPSIS
     [[0.3..., 0.3..., 0.0, 0.2..., 0.2...]]
     """
-    B, K = probs.shape
+    if probs.dim() not in (2, 3):
+        raise ValueError(f"probs: expected [B, K] or [G, B, K], got shape {tuple(probs.shape)}")
+    G = probs.shape[0] if probs.dim() == 3 else 1
+    B, K = probs.shape[-2:]
     d = support.n_objectives
     if K != support.n_total:
         raise ValueError(f"probs: expected {support.n_total} atoms per row (support {support.n_atoms}), got {K}")
@@ -77,13 +82,14 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
     rewards = rewards.to(probs.dtype)
     discounts = discounts.to(probs.dtype)
     n = support.n_atoms
-    p = probs
+    # rows first: [B, G, K], so that the groups are one more leading axis of each row's grid
+    p = probs.reshape(G, B, K).transpose(0, 1) if G > 1 else probs.reshape(B, K)
     for j in range(d):
         w = axis_kernel(rewards[:, j], discounts[:, j], support, j)      # [B, n_j, n_j]
-        pre = 1
+        pre = G
         for m in n[:j]:
             pre *= m
-        post = K // (pre * n[j])
+        post = K * G // (pre * n[j])
         if post == 1:
             # last axis: [B, pre, n_src] @ [B, n_src, n_tgt]
             p = torch.bmm(p.reshape(B, pre, n[j]), w.transpose(1, 2))
@@ -93,7 +99,9 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
         else:
             # middle axis: einsum picks a permute + bmm (a broadcast matmul would expand w)
             p = torch.einsum("bts,bpsq->bptq", w, p.reshape(B, pre, n[j], post))
-    return p.reshape(B, K)
+    if G > 1:
+        return p.reshape(B, G, K).transpose(0, 1).reshape(probs.shape)
+    return p.reshape(probs.shape)
 
 
 def project_points(points: torch.Tensor, weights: torch.Tensor, support: Support) -> torch.Tensor:

@@ -63,8 +63,7 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
     a_star = q.argmax(-1)                                                       # [M, B]
     p_star = p_next.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
     discounts = (gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]).expand(B, -1)
-    target = project(p_star.reshape(M * B, K), rewards.repeat(M, 1), discounts.repeat(M, 1),
-                     agent.support).reshape(M, B, K)
+    target = project(p_star, rewards, discounts, agent.support)                   # kernels shared by the M learners
     return a_star, target
 
 

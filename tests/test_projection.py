@@ -149,6 +149,21 @@ def test_scatter_baseline_agrees(d, n):
     np.testing.assert_allclose(a.numpy(), b.numpy(), atol=1e-9)
 
 
+@pytest.mark.parametrize("d, n", [(1, 11), (2, 7), (3, 5)])
+def test_groups_sharing_the_rows_match_the_brute_force_split_of_each_group(d, n):
+    # [G, B, K]: G learners' distributions for the same B transitions share each row's kernels
+    G = 3
+    cases = [_random_case(d, n, B=8, seed=10 + g) for g in range(G)]
+    support, _, rewards, discounts = cases[0]
+    probs = np.stack([c[1] for c in cases])
+    out = project(torch.tensor(probs), torch.tensor(rewards), torch.tensor(discounts), support)
+    assert out.shape == probs.shape
+    for g in range(G):
+        np.testing.assert_allclose(out[g].numpy(), brute_force(probs[g], rewards, discounts, support), atol=1e-9)
+    one = project(torch.tensor(probs[:1]), torch.tensor(rewards), torch.tensor(discounts), support)
+    np.testing.assert_allclose(one[0].numpy(), out[0].numpy(), atol=1e-12)
+
+
 def test_exact_atom_target_keeps_all_mass_on_that_atom():
     s = Support(v_min=[0, 0], v_max=[4, 4], n_atoms=[5, 5])
     p = torch.zeros(1, 25, dtype=torch.float64)
@@ -185,6 +200,10 @@ def test_bad_shapes_are_named():
         project(torch.ones(2, 8) / 8, torch.zeros(2, 2), torch.ones(2, 2), s)
     with pytest.raises(ValueError, match="rewards"):
         project(torch.ones(2, 9) / 9, torch.zeros(2, 3), torch.ones(2, 2), s)
+    with pytest.raises(ValueError, match="probs"):
+        project(torch.ones(1, 2, 2, 9) / 9, torch.zeros(2, 2), torch.ones(2, 2), s)
+    with pytest.raises(ValueError, match="rewards"):  # groups share the rows: [G, B, K] with [B, d]
+        project(torch.ones(3, 2, 9) / 9, torch.zeros(6, 2), torch.ones(6, 2), s)
 
 
 def test_marginal_keeps_requested_order():
