@@ -4,6 +4,8 @@ Layout::
 
     DIR/config.json                      what the agent is (format, version, task, utilities, support, hyper-parameters, steps)
     DIR/weights-<steps>.safetensors      online network (and target network, for resuming)
+    DIR/trainer-<steps>.safetensors      optional: optimiser moments, replay rows and RNG state, so
+                                         that ``mocdqn train --resume`` continues the run
     DIR/metrics.jsonl, DIR/eval.csv      training logs (see mocdqn.metrics)
     DIR/timeline.safetensors             snapshots of the learned distributions at the start state
                                          during training (see :class:`Timeline`)
@@ -83,10 +85,21 @@ def _fsync_dir(directory: Path) -> None:
 
 
 def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | None = None,
-         extra: dict[str, Any] | None = None) -> Path:
-    """Save ``agent`` (and optionally the target network) to ``directory``; returns the config path."""
+         extra: dict[str, Any] | None = None,
+         trainer_state: tuple[dict[str, torch.Tensor], dict] | None = None) -> Path:
+    """Save ``agent`` (and optionally the target network and the trainer's state) to ``directory``.
+
+    Returns the config path. ``trainer_state`` is :meth:`mocdqn.training.Trainer.state`.
+    """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    trainer_entry = None
+    if trainer_state is not None:
+        t_tensors, t_meta = trainer_state
+        t_blob = st_save(t_tensors, metadata={"format": FORMAT + "-trainer", "version": str(FORMAT_VERSION)})
+        trainer_name = f"trainer-{agent.steps:09d}.safetensors"
+        atomic_write_bytes(directory / trainer_name, t_blob)
+        trainer_entry = {"file": trainer_name, "sha256": hashlib.sha256(t_blob).hexdigest(), **t_meta}
     tensors = {f"online.{k}": v.detach().contiguous().clone() for k, v in agent.network.state_dict().items()}
     if target is not None:
         tensors.update({f"target.{k}": v.detach().contiguous().clone() for k, v in target.state_dict().items()})
@@ -116,13 +129,41 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
     }
     if extra:
         config.update(extra)
+    if trainer_entry is not None:
+        config["trainer"] = trainer_entry
     atomic_write_bytes(directory / CONFIG_NAME, (json.dumps(config, indent=2) + "\n").encode())
-    # only now is the previous weights file unreferenced
-    if previous and previous.get("weights") not in (None, weights_name):
-        old = directory / Path(str(previous["weights"])).name
-        if old.exists():
-            old.unlink()
+    # only now are the previous weights and trainer files unreferenced
+    if previous:
+        keep = {weights_name, trainer_entry["file"] if trainer_entry else None}
+        prev_trainer = previous.get("trainer")
+        for name in (previous.get("weights"), prev_trainer.get("file") if isinstance(prev_trainer, dict) else None):
+            if name is not None and Path(str(name)).name not in keep:
+                old = directory / Path(str(name)).name
+                if old.exists():
+                    old.unlink()
     return directory / CONFIG_NAME
+
+
+def load_trainer_state(directory: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
+    """The trainer state saved with the checkpoint in ``directory`` (tensors, JSON), checked against its SHA-256."""
+    directory = Path(directory)
+    cfg = read_config(directory)
+    entry = cfg.get("trainer")
+    cpath = directory / CONFIG_NAME
+    if not isinstance(entry, dict) or "file" not in entry:
+        raise CheckpointError(f"{cpath}: has no trainer state to resume from (written by `mocdqn train`, "
+                              f"not by an export or the dashboard)")
+    tpath = directory / Path(str(entry["file"])).name  # never follow a path out of the directory
+    if not tpath.is_file():
+        raise CheckpointError(f"{tpath}: trainer state named in config.json is missing")
+    blob = tpath.read_bytes()
+    if hashlib.sha256(blob).hexdigest() != entry.get("sha256"):
+        raise CheckpointError(f"{tpath}: trainer state does not match config.json (SHA-256 differs)")
+    try:
+        tensors = st_load(blob)
+    except (SafetensorError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{tpath}: not a readable safetensors file ({e})") from None
+    return tensors, entry
 
 
 def _read_json_quietly(path: Path) -> dict | None:

@@ -35,9 +35,10 @@ def _known_errors() -> tuple[type[BaseException], ...]:
     from .envs import TaskError
     from .reproduce import ReproduceError
     from .support import SupportError
+    from .training import ResumeError
     from .utilities import UtilityError
 
-    return (CLIError, CheckpointError, ConfigError, ReproduceError, TaskError, SupportError, UtilityError)
+    return (CLIError, CheckpointError, ConfigError, ReproduceError, ResumeError, TaskError, SupportError, UtilityError)
 
 
 def _floats(name: str, text: str | None) -> list[float] | None:
@@ -148,6 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--n-atoms", help="atoms per objective (>= 2)")
     tr.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs (needs the extra)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.add_argument("--resume", action="store_true",
+                    help="continue the run checkpointed in --out (same arguments; --steps is the whole budget); "
+                         "starts it if --out holds none. Every checkpoint of `mocdqn train` keeps the trainer's state")
     _add_config_args(tr)
 
     ev = sub.add_parser("evaluate", help="evaluate a checkpoint against the exact optimum")
@@ -239,6 +243,8 @@ def cmd_train(args) -> int:
     if algo in BASELINES:
         if len(utilities) != 1:
             raise CLIError(f"utility: --algo {algo} trains one utility, got {len(utilities)}")
+        if args.resume:
+            raise CLIError(f"resume: --algo {algo} runs are not resumable (only mo-cdqn and distributed are)")
         return _train_baseline(args, task, utilities[0], algo)
     config = _config_from_args(args, task)
     support = _support_from_args(args, task)
@@ -261,7 +267,7 @@ def cmd_train(args) -> int:
         result = train_run(task, utilities, steps=args.steps, seed=args.seed, config=config, support=support,
                            out=args.out, tensorboard=args.tensorboard, progress=not args.no_progress,
                            algorithm="mo-cdqn" if algo == "mo-cdqn" else "distributed-mo-cdqn",
-                           should_stop=lambda: stop["requested"])
+                           should_stop=lambda: stop["requested"], resumable=True, resume=args.resume)
     except KeyboardInterrupt:
         print(f"interrupted; the last complete checkpoint in {args.out} is loadable", file=sys.stderr)
         return EXIT_INTERRUPTED

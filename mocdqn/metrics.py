@@ -24,9 +24,43 @@ def _clean(v: Any) -> Any:
     return v
 
 
+def truncate_logs(directory: str | Path, step: int) -> float:
+    """Drop the rows of ``metrics.jsonl`` and ``eval.csv`` logged after ``step`` (a resumed run
+    redoes them); returns the last kept wall-clock, which the resumed logs continue from."""
+    from .checkpoint import atomic_write_bytes
+
+    directory = Path(directory)
+    wall = 0.0
+    path = directory / "metrics.jsonl"
+    if path.is_file():
+        kept = []
+        for line in path.read_text().splitlines():
+            try:
+                record = json.loads(line)
+                if int(record["step"]) > step:
+                    continue
+                wall = max(wall, float(record.get("wall_clock_s") or 0.0))
+            except (ValueError, KeyError, TypeError):
+                continue  # a line torn by a crash
+            kept.append(line)
+        atomic_write_bytes(path, "".join(f"{x}\n" for x in kept).encode())
+    path = directory / "eval.csv"
+    if path.is_file():
+        lines = path.read_text().splitlines()
+        kept = lines[:1]
+        for line in lines[1:]:
+            try:
+                if int(line.split(",", 1)[0]) <= step:
+                    kept.append(line)
+            except ValueError:
+                continue
+        atomic_write_bytes(path, "".join(f"{x}\n" for x in kept).encode())
+    return wall
+
+
 class MetricsLogger:
     def __init__(self, directory: str | Path, objective_names: Sequence[str], tensorboard: bool = False,
-                 append: bool = False):
+                 append: bool = False, wall_clock_offset: float = 0.0):
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.objective_names = list(objective_names)
@@ -40,7 +74,7 @@ class MetricsLogger:
             self._csv.writerow(["step", "learner", "utility", "esr_greedy", "esr_softmax", "optimum",
                                 "fraction_greedy", "fraction_softmax", "wall_clock_s",
                                 *[f"greedy_return_{n}" for n in self.objective_names]])
-        self._start = time.perf_counter()
+        self._start = time.perf_counter() - wall_clock_offset
         self._tb = None
         if tensorboard:
             try:

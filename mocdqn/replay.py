@@ -50,6 +50,9 @@ class ReplayBuffer:
         self.rewards = np.zeros((capacity, n_objectives), dtype=np.float32)
         self.dones = np.zeros(capacity, dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=bool)
+        # the stream of stored transitions does not continue after row i although the episode did
+        # not end there (a resumed run starts a new episode): multi-step chains stop at such rows
+        self.cut = np.zeros(capacity, dtype=bool)
         self.size = 0
         self.position = 0
 
@@ -66,8 +69,37 @@ class ReplayBuffer:
         self.next_obs[i] = next_obs
         self.dones[i] = float(done)
         self.terminated[i] = bool(done if terminated is None else terminated)
+        self.cut[i] = False
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+
+    def mark_cut(self) -> None:
+        """The next row added does not continue the last one's episode (see :attr:`cut`)."""
+        if self.size:
+            self.cut[(self.position - 1) % self.capacity] = True
+
+    _ARRAYS = ("obs", "next_obs", "accrued", "t", "actions", "rewards", "dones", "terminated", "cut")
+
+    def state(self) -> tuple[dict[str, np.ndarray], dict]:
+        """The stored rows (arrays, for safetensors) and the counters (JSON), for resuming."""
+        n = self.size
+        return ({f"replay.{k}": getattr(self, k)[:n].copy() for k in self._ARRAYS},
+                {"capacity": self.capacity, "size": self.size, "position": self.position})
+
+    def load_state(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        """Restore :meth:`state`; the buffer must have the same capacity and row shapes."""
+        if int(meta.get("capacity", -1)) != self.capacity:
+            raise ValueError(f"replay: stored capacity {meta.get('capacity')!r} differs from this buffer's {self.capacity}")
+        n, position = int(meta["size"]), int(meta["position"])
+        if not (0 <= n <= self.capacity and 0 <= position < max(1, self.capacity) and (n == self.capacity or position == n)):
+            raise ValueError(f"replay: inconsistent stored size {n} / position {position} for capacity {self.capacity}")
+        for k in self._ARRAYS:
+            a = arrays.get(f"replay.{k}")
+            own = getattr(self, k)
+            if a is None or a.shape != (n, *own.shape[1:]):
+                raise ValueError(f"replay.{k}: expected shape {(n, *own.shape[1:])}, got {None if a is None else a.shape}")
+            own[:n] = a
+        self.size, self.position = n, position
 
     def sample(self, batch_size: int, rng: np.random.Generator, relabel_fraction: float = 0.0,
                idx: np.ndarray | None = None, weights: np.ndarray | None = None) -> Batch:
@@ -135,6 +167,22 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         prob = self.tree[idx + self.leaves] / total
         weights = (self.size * np.maximum(prob, 1e-12)) ** (-beta)
         return idx, (weights / weights.max()).astype(np.float32)
+
+    def state(self) -> tuple[dict[str, np.ndarray], dict]:
+        arrays, meta = super().state()
+        arrays["replay.priorities"] = self.tree[self.leaves:self.leaves + self.size].copy()
+        meta["max_priority"] = self.max_priority
+        return arrays, meta
+
+    def load_state(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        super().load_state(arrays, meta)
+        pri = arrays.get("replay.priorities")
+        if pri is None or pri.shape != (self.size,) or not np.all(np.isfinite(pri)) or np.any(pri < 0):
+            raise ValueError(f"replay.priorities: expected {self.size} finite priorities >= 0")
+        self.tree[:] = 0.0
+        if self.size:
+            self._set(np.arange(self.size), pri)
+        self.max_priority = float(meta["max_priority"])
 
     def update_priorities(self, idx: np.ndarray, priorities: np.ndarray) -> None:
         p = np.asarray(priorities, dtype=np.float64) + self.epsilon

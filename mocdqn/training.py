@@ -109,6 +109,7 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
             break
         idx = (batch.indices + k) % cap
         alive = alive & torch.as_tensor(k <= newer)                               # and its transition is stored
+        alive = alive & ~torch.as_tensor(replay.cut[(batch.indices + k - 1) % cap])  # and continues the stream
         avail_seq.append(alive)
         a_seq.append(torch.as_tensor(replay.actions[idx]))
         reward = torch.as_tensor(replay.rewards[idx])
@@ -327,6 +328,75 @@ class Trainer:
         with torch.no_grad():
             torch._foreach_lerp_(self._target_params, self._params, tau)
 
+    # ------------------------------------------------------------- resuming
+    def state(self) -> tuple[dict[str, torch.Tensor], dict]:
+        """Everything beyond the agent and target network that training needs to go on:
+        optimiser moments, replay rows, random-number generators and counters.
+
+        Returns tensors (for safetensors) and JSON. The episode in progress is not kept: a
+        resumed run starts a new episode, and the replay marks the seam (:meth:`ReplayBuffer.mark_cut`)
+        so that multi-step targets do not run across it.
+        """
+        opt = self.optimizer.state_dict()
+        tensors: dict[str, torch.Tensor] = {}
+        for i, st in opt["state"].items():
+            for name, value in st.items():
+                tensors[f"optimizer.{i}.{name}"] = torch.as_tensor(value).detach().clone().contiguous()
+        arrays, replay_meta = self.replay.state()
+        tensors.update({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()})
+        tensors["torch_rng"] = torch.get_rng_state()
+        meta = {
+            "optimizer_param_groups": [{k: v for k, v in g.items() if k != "params"} for g in opt["param_groups"]],
+            "optimizer_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
+            "replay": replay_meta,
+            "replay_kind": type(self.replay).__name__,
+            "numpy_rng": self.rng.bit_generator.state,
+            "episodes": self.episodes,
+            "gradient_steps": self.gradient_steps,
+        }
+        return tensors, meta
+
+    def load_state(self, tensors: dict[str, torch.Tensor], meta: dict, step: int) -> None:
+        """Restore :meth:`state` (saved at ``step``); the next episode starts afresh."""
+        if meta.get("replay_kind") != type(self.replay).__name__:
+            raise ValueError(f"trainer state: its replay is a {meta.get('replay_kind')!r}, this run's a "
+                             f"{type(self.replay).__name__!r} (prioritized_replay changed?)")
+        opt = self.optimizer.state_dict()
+        keys = meta.get("optimizer_state_keys", {})
+        state = {}
+        for i in range(len(self._params)):
+            names = keys.get(str(i))
+            if names is None:
+                continue
+            state[i] = {}
+            for name in names:
+                value = tensors.get(f"optimizer.{i}.{name}")
+                if value is None:
+                    raise ValueError(f"trainer state: optimizer.{i}.{name} is missing")
+                if name != "step" and value.shape != self._params[i].shape:
+                    raise ValueError(f"trainer state: optimizer.{i}.{name} has shape {tuple(value.shape)}, "
+                                     f"the network's parameter {tuple(self._params[i].shape)}")
+                state[i][name] = value.clone()
+        groups = meta.get("optimizer_param_groups", [])
+        if len(groups) != len(opt["param_groups"]):
+            raise ValueError("trainer state: optimizer parameter groups do not match this network")
+        param_groups = [{**g, "params": own["params"]} for g, own in zip(groups, opt["param_groups"])]
+        self.optimizer.load_state_dict({"state": state, "param_groups": param_groups})
+        self.replay.load_state({k: v.numpy() for k, v in tensors.items() if k.startswith("replay.")}, meta["replay"])
+        self.replay.mark_cut()
+        rng = tensors.get("torch_rng")
+        if rng is not None:
+            torch.set_rng_state(rng)
+        self.rng = np.random.default_rng()
+        self.rng.bit_generator.state = meta["numpy_rng"]
+        self.episodes = int(meta.get("episodes", 0))
+        self.gradient_steps = int(meta.get("gradient_steps", 0))
+        # a new episode, from an environment seeded by the step so that a resume is reproducible
+        self._obs, _ = self.env.reset(seed=self.seed + 1_000_003 * (step + 1))
+        self._accrued = np.zeros(self.agent.task.n_objectives)
+        self._t = 0
+        self._repeat_action, self._repeat_left = 0, 0
+
     # ----------------------------------------------------------------- loop
     def run(self, steps: int, *, on_step: Callable[[int, "Trainer"], None] | None = None,
             on_eval: Callable[[int, list[Evaluation], "Trainer"], None] | None = None,
@@ -379,20 +449,60 @@ class _Stop(Exception):
     pass
 
 
+class ResumeError(ValueError):
+    """A run cannot be resumed as asked; the message names the argument and what the checkpoint holds."""
+
+
+def _resumed(fresh: Agent, out, steps: int):
+    """The agent, trainer and timeline of the checkpoint in ``out``, which must be ``fresh``'s run."""
+    from .checkpoint import CheckpointError, load_timeline, load_trainer_state, load_with_target
+
+    agent, target = load_with_target(out)
+    what = {"task": (agent.task.to_json(), fresh.task.to_json()),
+            "utilities": ([u.to_json() for u in agent.utilities], [u.to_json() for u in fresh.utilities]),
+            "support": (agent.support.to_json(), fresh.support.to_json()),
+            "config": (agent.config.to_json(), fresh.config.to_json()),
+            "seed": (agent.seed, fresh.seed), "algorithm": (agent.algorithm, fresh.algorithm)}
+    for name, (stored, given) in what.items():
+        if stored != given:
+            raise ResumeError(f"resume: {out} holds a run with another {name} ({stored!r}, asked for {given!r}); "
+                             f"resume with the same arguments, or train into a new directory")
+    if agent.steps >= steps:
+        raise ResumeError(f"steps: the run in {out} is already at {agent.steps} steps; give a larger budget to continue")
+    tensors, meta = load_trainer_state(out)
+    if target is None:
+        raise CheckpointError(f"{out}: the checkpoint has no target network to resume from")
+    trainer = Trainer(agent, seed=agent.seed)
+    trainer.target.load_state_dict(target.state_dict())
+    try:
+        trainer.load_state(tensors, meta, agent.steps)
+    except (ValueError, KeyError, TypeError, RuntimeError) as e:
+        raise CheckpointError(f"{out}: trainer state cannot be restored: {e}") from None
+    return agent, trainer, load_timeline(out)
+
+
 def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: Config | None = None,
               support: Support | None = None, out: str | Path | None = None, tensorboard: bool = False,
               progress: bool = False, algorithm: str | None = None, should_stop: Callable[[], bool] | None = None,
-              on_eval: Callable[[int, list[Evaluation]], None] | None = None) -> TrainResult:
+              on_eval: Callable[[int, list[Evaluation]], None] | None = None, resumable: bool = False,
+              resume: bool = False) -> TrainResult:
     """Train, log and checkpoint: the CLI's and the dashboard's entry point.
 
     With ``out``, metrics go to ``out/metrics.jsonl`` and ``out/eval.csv`` and a checkpoint
     is written at every evaluation and at the end (atomically). ``should_stop`` is polled
     after every step; when it returns True the run saves a checkpoint and returns with
     ``interrupted=True``.
+
+    ``resumable``: every checkpoint also holds the trainer's state (:meth:`Trainer.state`).
+    ``resume``: if ``out`` holds such a checkpoint of the same run (task, utilities, support,
+    hyper-parameters, seed), training continues from its step to ``steps`` (the whole
+    budget, which the step-size and exploration schedules span), its logs truncated to that
+    step and continued; without a checkpoint in ``out`` the run starts from the beginning.
+    A resumed run starts a new episode, so it is not bit-identical to an uninterrupted one.
     """
-    from .checkpoint import save, save_timeline, timeline_snapshot
+    from .checkpoint import CONFIG_NAME, save, save_timeline, timeline_snapshot
     from .config import default_config
-    from .metrics import MetricsLogger
+    from .metrics import MetricsLogger, truncate_logs
     from .utilities import utility as make_utility
 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps <= 0:
@@ -401,7 +511,17 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     utilities = [make_utility(u, n_objectives=task.n_objectives) for u in utilities]
     agent = new_agent(task, utilities, config, support, seed=seed, algorithm=algorithm)
     trainer = Trainer(agent, seed=seed)
-    logger = MetricsLogger(out, task.objective_names, tensorboard=tensorboard) if out is not None else None
+    start, wall_offset, earlier_timeline = 0, 0.0, None
+    if resume:
+        if out is None:
+            raise ResumeError("resume: needs out, the directory of the run to continue")
+        if (Path(out) / CONFIG_NAME).is_file():
+            agent, trainer, earlier_timeline = _resumed(agent, out, steps)
+            start = agent.steps
+            wall_offset = truncate_logs(out, start)
+        resumable = True
+    logger = (MetricsLogger(out, task.objective_names, tensorboard=tensorboard, append=start > 0,
+                            wall_clock_offset=wall_offset) if out is not None else None)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -426,13 +546,17 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
             raise _Stop
 
     timeline: dict[str, list] = {"steps": [], "probs": []}
+    if earlier_timeline is not None:
+        keep = earlier_timeline.steps <= start
+        timeline["steps"] = [int(x) for x in earlier_timeline.steps[keep]]
+        timeline["probs"] = [p.astype(np.float32) for p in earlier_timeline.probs[keep]]
 
     def snapshot(step: int) -> None:
         timeline["steps"].append(step)
         timeline["probs"].append(timeline_snapshot(agent))
         save_timeline(out, timeline["steps"], timeline["probs"], task.initial_state())
 
-    if out is not None:
+    if out is not None and not timeline["steps"]:
         snapshot(0)
 
     def eval_hook(step: int, evals: list[Evaluation], tr: Trainer) -> None:
@@ -444,14 +568,15 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
             if not timeline["steps"] or timeline["steps"][-1] != step:
                 snapshot(step)
             save(agent, out, target=tr.target, extra={"episodes": tr.episodes,
-                                                      "evaluations": [e.to_json() for e in evals]})
+                                                      "evaluations": [e.to_json() for e in evals]},
+                 trainer_state=tr.state() if resumable else None)
         if on_eval is not None:
             on_eval(step, evals)
 
     interrupted = False
     evaluations: list[Evaluation] = []
     try:
-        evaluations = trainer.run(steps, on_step=on_step, on_eval=eval_hook)
+        evaluations = trainer.run(steps - start, on_step=on_step, on_eval=eval_hook, start=start)
     except _Stop:
         interrupted = True
         evaluations = trainer.evaluate_all()

@@ -122,3 +122,21 @@ def test_n_step_training_runs_and_bad_n_is_refused():
         mocdqn.default_config(task.name, n_step=0)
     with pytest.raises(mocdqn.ConfigError, match="n_step"):
         mocdqn.default_config(task.name, n_step=64)
+
+
+def test_a_resume_seam_cuts_the_chain_where_it_lies():
+    """A resumed run starts a new episode: rows after the seam are not the continuation."""
+    tr = walk(DEADLINES[:1], 80, seed=1)
+    rows = [r for r in range(70) if reference_chain(tr, r, 3, 0) == 3]
+    row = rows[0]
+    for seam, kept in ((row, 1), (row + 1, 2)):
+        tr.replay.cut[:] = False
+        tr.replay.cut[seam] = True
+        with torch.no_grad():
+            got = nstep_targets(tr.agent, tr.target, None, tr.replay, batch_of(tr, [row]), 3)
+        torch.testing.assert_close(got[0, 0], one_step_from(tr, row, kept), msg=f"seam after row {seam}")
+    # a row added after the seam clears its own mark: the ring reuses rows
+    tr.replay.position = row
+    tr.replay.add(tr.replay.obs[row], tr.replay.accrued[row], int(tr.replay.t[row]), int(tr.replay.actions[row]),
+                  tr.replay.rewards[row], tr.replay.next_obs[row], False)
+    assert not tr.replay.cut[row]
