@@ -152,6 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", action="store_true",
                     help="continue the run checkpointed in --out (same arguments; --steps is the whole budget); "
                          "starts it if --out holds none. Every checkpoint of `mocdqn train` keeps the trainer's state")
+    tr.add_argument("--overwrite", action="store_true",
+                    help="start over in an --out that already holds a checkpoint (without it, or --resume, that is an error)")
     _add_config_args(tr)
 
     ev = sub.add_parser("evaluate", help="evaluate a checkpoint against the exact optimum")
@@ -248,6 +250,12 @@ def cmd_train(args) -> int:
         return _train_baseline(args, task, utilities[0], algo)
     config = _config_from_args(args, task)
     support = _support_from_args(args, task)
+    if args.resume and args.overwrite:
+        raise CLIError("overwrite: give --resume (continue the run in --out) or --overwrite (start over), not both")
+    held = Path(args.out) / "config.json"
+    if held.is_file() and not (args.resume or args.overwrite):
+        raise CLIError(f"out: {args.out} already holds a checkpoint; --resume continues that run, --overwrite "
+                       f"starts over (its checkpoint and logs are replaced), or choose another --out")
     if args.tensorboard:
         try:
             import torch.utils.tensorboard  # noqa: F401

@@ -158,6 +158,14 @@ def test_cli_train_resume(tmp_path, capsys):
     assert "checkpoint: " in capsys.readouterr().out and mocdqn.load(out).steps == 600
     assert cli_main(args + ["--steps", "500", "--resume"]) == 2
     assert "steps: the run" in capsys.readouterr().err
+    # training again into a run's directory without saying what to do with it loses nothing
+    before = (out / "config.json").read_bytes()
+    assert cli_main(args + ["--steps", "300"]) == 2
+    assert "already holds a checkpoint; --resume continues" in capsys.readouterr().err
+    assert (out / "config.json").read_bytes() == before and mocdqn.load(out).steps == 600
+    assert cli_main(args + ["--steps", "300", "--resume", "--overwrite"]) == 2
+    assert cli_main(args + ["--steps", "300", "--overwrite"]) == 0
+    assert mocdqn.load(out).steps == 300
     assert cli_main(["train", "toy", "--utility", "product", "--steps", "100", "--algo", "eupg", "--resume",
                      "--out", str(tmp_path / "b")]) == 2
     assert "resume: --algo eupg" in capsys.readouterr().err
