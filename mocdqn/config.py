@@ -38,6 +38,8 @@ class Config:
     """Environment steps between gradient steps."""
     gradient_steps: int = 1
     """Gradient steps each time training happens."""
+    bootstrap_from: str = "own"
+    """Whose continuation a learner's target bootstraps from: "own" (the paper: its own greedy action under its own utility) or "all" (generalised policy improvement across the learners: the action and the learner whose learned distribution at s' scores best under this learner's utility, so a learner takes over another's better continuation; with one learner the same as "own")."""
     n_step: int = 1
     """Multi-step targets: up to n stored rewards before bootstrapping, cut for each learner at the first stored action that is not its own greedy action (so each learner's target follows its own greedy policy); 1 = one-step."""
     prioritized_replay: float = 0.0
@@ -82,6 +84,8 @@ class Config:
             raise ConfigError(f"n_step: must be <= 32, got {self.n_step!r}")
         for name in ("learning_starts", "snapshot_every"):
             positive_int(name, allow_zero=True)
+        if self.bootstrap_from not in ("own", "all"):
+            raise ConfigError(f"bootstrap_from: must be 'own' or 'all', got {self.bootstrap_from!r}")
         if self.time_features not in ("linear", "onehot", "thermometer"):
             raise ConfigError(f"time_features: must be 'linear', 'onehot' or 'thermometer', got {self.time_features!r}")
         if not self.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):

@@ -24,12 +24,13 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
-from .agent import Agent, expected_utilities, mask_illegal, softmax_policy, translated_atoms
+from .agent import Agent, mask_illegal, softmax_policy, translated_atoms
 from .config import Config
 from .evaluation import Evaluation, evaluate
 from .projection import project
 from .replay import Batch, PrioritizedReplayBuffer, ReplayBuffer
 from .support import Support
+from .utilities import evaluate_many
 
 
 @dataclass(frozen=True)
@@ -38,9 +39,44 @@ class UpdateStats:
     grad_norm: np.ndarray     # [M] before clipping
 
 
+def bootstrap_choice(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor,
+                     legal: torch.Tensor | None, across_learners: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every learner's bootstrap choice at the next states: ``(source [M, B], a_star [M, B])``.
+
+    Own (the paper): learner m bootstraps from its own distributions, ``source = m``, with
+    ``a* = argmax_a E u_m(G' + gamma^t' z)``, ``z ~ p_select[m](s', a)``.
+
+    Across learners (generalised policy improvement, Barreto et al. 2017): every learner's
+    distribution at s' is the return of that learner's policy, so learner m can score all
+    of them under its own utility and bootstrap from the best pair ``(j, a)``:
+    ``argmax_{j,a} E u_m(G' + gamma^t' z)``, ``z ~ p_select[j](s', a)``. The target is then the
+    return of a policy at least as good for u_m as every learner's (own included), so a
+    continuation one learner has found reaches the others at once instead of through their
+    own slow bootstraps. Ties keep the learner's own continuation.
+    """
+    M, B, A, K = p_select.shape
+    u = evaluate_many(agent.utilities, translated_atoms(agent.atoms, accrued, t, agent.gamma)).to(p_select.dtype)  # [M, B, K]
+    if not across_learners:
+        q = torch.einsum("mbak,mbk->mba", p_select, u)
+        if legal is not None:
+            q = mask_illegal(q, legal)
+        return torch.arange(M)[:, None].expand(M, B), q.argmax(-1)
+    q = torch.einsum("jbak,mbk->mbja", p_select, u)                                       # [M, B, M_j, A]
+    if legal is not None:
+        q = q.masked_fill(~legal[None, :, None, :], float("-inf"))
+    own = q[torch.arange(M), :, torch.arange(M)]                                           # [M, B, A]
+    own_best, own_a = own.max(-1)
+    best, flat = q.reshape(M, B, M * A).max(-1)
+    keep = best <= own_best                                                                # ties: own continuation
+    source = torch.where(keep, torch.arange(M)[:, None].expand(M, B), flat // A)
+    a_star = torch.where(keep, own_a, flat % A)
+    return source, a_star
+
+
 def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tensor, next_accrued: torch.Tensor,
                         t_next: torch.Tensor, rewards: torch.Tensor, dones: torch.Tensor,
-                        legal_next: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                        legal_next: torch.Tensor | None = None, across_learners: bool = False
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
     """Alg. 3, lines 4-6, for every learner: bootstrap action and projected target.
 
     Args:
@@ -56,19 +92,15 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
     """
     M, B, _, K = p_next.shape
     gamma = agent.gamma
-    ret = translated_atoms(agent.atoms, next_accrued, t_next, gamma)            # [B, K, d]
-    q = expected_utilities(p_select, ret, agent.utilities)                      # [M, B, A]
-    if legal_next is not None:
-        q = mask_illegal(q, legal_next)
-    a_star = q.argmax(-1)                                                       # [M, B]
-    p_star = p_next.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
+    source, a_star = bootstrap_choice(agent, p_select, next_accrued, t_next, legal_next, across_learners)
+    p_star = p_next[source, torch.arange(B)[None, :].expand(M, B), a_star]          # [M, B, K]
     discounts = (gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]).expand(B, -1)
     target = project(p_star, rewards, discounts, agent.support)                   # kernels shared by the M learners
     return a_star, target
 
 
-def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, batch: Batch, n: int
-                  ) -> torch.Tensor:
+def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, batch: Batch, n: int,
+                  across_learners: bool = False) -> torch.Tensor:
     r"""Multi-step categorical targets ``[M, B, K]``, each learner's cut at its own greedy policy.
 
     From the sampled transition ``(s_0, a_0, r_0, s_1)`` the chain follows the stored
@@ -124,10 +156,9 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     x = agent.features(obs_all, acc_all.numpy(), t_all.numpy())
     p_all = torch.softmax(target_net(x), dim=-1)                                 # [M, nB, A, K]
     p_sel = torch.softmax(select_net(x), dim=-1) if select_net is not None else p_all
-    q = expected_utilities(p_sel, translated_atoms(agent.atoms, acc_all, t_all, gamma), agent.utilities)
-    if agent.task.has_action_mask:
-        q = mask_illegal(q, agent.legal(obs_all))
-    greedy = q.argmax(-1).view(M, n, B)                                          # [M, n, B]
+    legal_all = agent.legal(obs_all) if agent.task.has_action_mask else None
+    _, greedy = bootstrap_choice(agent, p_sel, acc_all, t_all, legal_all, False)
+    greedy = greedy.view(M, n, B)                                                # [M, n, B]: each learner's own
     # h = rewards kept per learner: 1 + the leading run of k >= 1 whose stored action is greedy
     keep = torch.ones(M, B, dtype=torch.bool)
     h = torch.ones(M, B, dtype=torch.long)
@@ -144,9 +175,15 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
         ended = ended | ((h == k + 1) & done_seq[k][None, :])
     # bootstrap from s_h with m's greedy action there
     flat = ((h - 1) * B + torch.arange(B)[None, :])                              # [M, B] rows of the nB states
-    a_star = greedy.view(M, n * B).gather(1, flat)                               # [M, B]
-    p_h = p_all.gather(1, flat[:, :, None, None].expand(M, B, p_all.shape[2], K))  # [M, B, A, K]
-    p_star = p_h.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
+    if across_learners:
+        # the bootstrap at s_h may take another learner's continuation (the chain above is m's own)
+        source_all, a_all = bootstrap_choice(agent, p_sel, acc_all, t_all, legal_all, True)  # [M, nB]
+        source, a_star = source_all.gather(1, flat), a_all.gather(1, flat)       # [M, B]
+        p_star = p_all[source, flat, a_star]                                       # [M, B, K]
+    else:
+        a_star = greedy.view(M, n * B).gather(1, flat)                           # [M, B]
+        p_h = p_all.gather(1, flat[:, :, None, None].expand(M, B, p_all.shape[2], K))  # [M, B, A, K]
+        p_star = p_h.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
     disc = (gamma[None, None, :] ** h[:, :, None].to(gamma.dtype)) * (~ended)[:, :, None].to(gamma.dtype)
     return project(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1),
                    agent.support).reshape(M, B, K)
@@ -261,7 +298,7 @@ class Trainer:
         with torch.no_grad():
             if cfg.n_step > 1:
                 target = nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
-                                       self.replay, batch, cfg.n_step)
+                                       self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all")
             else:
                 gamma = agent.gamma
                 t = torch.as_tensor(batch.t)
@@ -272,7 +309,8 @@ class Trainer:
                 p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
                 p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
                 legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
-                _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal)
+                _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
+                                                across_learners=cfg.bootstrap_from == "all")
         a = torch.as_tensor(batch.actions)
         if self.taken_action_logits:
             logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]

@@ -121,3 +121,91 @@ def test_taken_action_logits_and_gradients_equal_the_full_output_layer(n_learner
     # the absent action's output columns get exactly zero gradient
     w_grad = grads[1][-2].view(n_learners, -1, n_actions, n_atoms)
     assert torch.count_nonzero(w_grad[:, :, n_actions - 1]) == 0
+
+
+# ------------------------------------------------------------------ bootstrap across learners (GPI)
+def _two_learner_case():
+    """Toy task, learners u0 = objective 0 and u1 = objective 1; at s' learner 1's action 1 puts
+    all mass on (9, 0), learner 0's own actions only reach (3, 0) and (0, 5)."""
+    from mocdqn.training import categorical_targets, new_agent
+
+    task = mocdqn.make_task("toy")
+    agent = new_agent(task, ["weighted:w=1,0", "weighted:w=0,1"], mocdqn.default_config("toy"), seed=0)
+    s = agent.support
+    K = s.n_total
+
+    def delta(x, y):
+        p = torch.zeros(K)
+        p[int(np.argmin(((np.asarray(s.atoms) - np.array([x, y])) ** 2).sum(1)))] = 1.0
+        return p
+
+    p = torch.stack([torch.stack([delta(3, 0), delta(0, 5)]), torch.stack([delta(0, 4), delta(9, 0)])])[:, None]  # [M, 1, A, K]
+    acc, t = torch.zeros(1, 2), torch.ones(1, dtype=torch.long)
+    r, done = torch.zeros(1, 2), torch.zeros(1)
+    own = categorical_targets(agent, p, p, acc, t, r, done)
+    gpi = categorical_targets(agent, p, p, acc, t, r, done, across_learners=True)
+    return p, own, gpi
+
+
+def test_across_learners_a_learner_bootstraps_from_the_continuation_best_under_its_own_utility():
+    p, (a_own, t_own), (a_gpi, t_gpi) = _two_learner_case()
+    # own: learner 0 takes its action 0 (3 on objective 0), learner 1 its action 0 (4 on objective 1)
+    torch.testing.assert_close(t_own[0, 0], p[0, 0, 0])
+    # across: learner 0 takes learner 1's action 1, worth 9 on objective 0
+    torch.testing.assert_close(t_gpi[0, 0], p[1, 0, 1])
+    assert int(a_gpi[0, 0]) == 1
+    # learner 1 scores (0, 5) from learner 0 above its own best (0, 4)
+    torch.testing.assert_close(t_gpi[1, 0], p[0, 0, 1])
+    torch.testing.assert_close(t_own[1, 0], p[1, 0, 0])
+
+
+def test_across_learners_keeps_the_own_continuation_on_ties_and_equals_own_with_one_learner():
+    from mocdqn.training import bootstrap_choice, new_agent
+
+    task = mocdqn.make_task("toy")
+    agent = new_agent(task, ["weighted:w=1,0", "weighted:w=1,0.0000001"], mocdqn.default_config("toy"), seed=0)
+    K = agent.support.n_total
+    p = torch.softmax(torch.randn(1, 3, 2, K, generator=torch.Generator().manual_seed(0)), -1).expand(2, 3, 2, K)
+    source, a = bootstrap_choice(agent, p.contiguous(), torch.zeros(3, 2), torch.ones(3, dtype=torch.long), None, True)
+    assert source.tolist() == [[0, 0, 0], [1, 1, 1]]  # identical distributions: nobody switches
+    one = new_agent(task, ["product"], mocdqn.default_config("toy"), seed=0)
+    q = torch.softmax(torch.randn(1, 4, 2, K, generator=torch.Generator().manual_seed(1)), -1)
+    own = bootstrap_choice(one, q, torch.zeros(4, 2), torch.ones(4, dtype=torch.long), None, False)
+    gpi = bootstrap_choice(one, q, torch.zeros(4, 2), torch.ones(4, dtype=torch.long), None, True)
+    assert torch.equal(own[0], gpi[0]) and torch.equal(own[1], gpi[1])
+
+
+def test_nstep_one_step_across_learners_is_the_one_step_target():
+    from mocdqn.training import categorical_targets, new_agent, nstep_targets, Trainer
+
+    task = mocdqn.make_task("dst")
+    cfg = mocdqn.default_config(task.name, relabel_fraction=0.0, learning_starts=10)
+    tr = Trainer(new_agent(task, ["dst-debt:debt=20,deadline=17", "dst-debt:debt=20,deadline=19"], cfg, seed=0), seed=0)
+    tr.total_steps = 100
+    for step in range(1, 80):
+        tr.env_step(step)
+        if step > 10:
+            tr.update(tr.sample(step))  # learners that differ, so that switching can happen
+    b = tr.sample(80)
+    agent = tr.agent
+    with torch.no_grad():
+        multi = nstep_targets(agent, tr.target, None, tr.replay, b, 1, across_learners=True)
+        t = torch.as_tensor(b.t)
+        acc = torch.as_tensor(b.accrued) + torch.as_tensor(b.rewards)
+        p = torch.softmax(tr.target(agent.features(b.next_obs, acc.numpy(), b.t + 1)), -1)
+        _, one = categorical_targets(agent, p, p, acc, t + 1, torch.as_tensor(b.rewards), torch.as_tensor(b.dones),
+                                     across_learners=True)
+    torch.testing.assert_close(multi, one)
+
+
+def test_bootstrap_from_is_validated_and_trains():
+    with pytest.raises(mocdqn.ConfigError, match="bootstrap_from"):
+        mocdqn.default_config("toy", bootstrap_from="others")
+    from mocdqn.training import Trainer, new_agent
+
+    task = mocdqn.make_task("dst")
+    for n in (1, 3):
+        cfg = mocdqn.default_config(task.name, bootstrap_from="all", n_step=n, learning_starts=50)
+        tr = Trainer(new_agent(task, ["dst-debt:debt=20,deadline=17", "dst-debt:debt=20,deadline=19"], cfg, seed=0), seed=0)
+        tr.run(120, evaluate_at_end=False)
+        assert tr.gradient_steps > 0 and np.isfinite(tr.last_stats.loss).all()
