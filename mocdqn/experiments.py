@@ -36,6 +36,9 @@ DST_FAMILY_SUPPORT = dict(v_min=(19.9, -25.0), v_max=(23.7, 0.0), n_atoms=(39, 2
 #: deadline 17, left to 20.3 when late), which a single t / horizon input blends across
 #: neighbouring times; thermometer-coded time keeps the switch representable and lets the
 #: rare early visits of a cell share what the later ones teach. Margins are small, so the
-#: step size anneals to 1e-4 over the budget to let the categorical fits settle.
+#: step size anneals to 1e-4 over the budget to let the categorical fits settle. Exploration
+#: decays over the first 30% of the budget (the single-learner default is 80%): the learners'
+#: own paths, 15 to 19 precise steps long, are then replayed often enough for their
+#: distributions to become exact (with epsilon still at 0.7 at 50k steps they were not).
 #: docs/dst-family.md has the experiments behind these choices, and what still fails.
-DST_FAMILY_CONFIG = dict(time_features="thermometer", learning_rate_end=1e-4)
+DST_FAMILY_CONFIG = dict(time_features="thermometer", learning_rate_end=1e-4, exploration_fraction=0.3)
