@@ -564,7 +564,7 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=steps, unit="step", dynamic_ncols=True, desc=f"{agent.algorithm} {task.name}")
+        bar = tqdm(total=steps, initial=start, unit="step", dynamic_ncols=True, desc=f"{agent.algorithm} {task.name}")
     state = {"last_eval": "", "loss": float("nan")}
     t0 = time.perf_counter()
 
@@ -579,7 +579,7 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
             logger.log(step, {"losses/cross_entropy": float(tr.last_stats.loss.mean()),
                               "losses/grad_norm": float(tr.last_stats.grad_norm.mean()),
                               "charts/epsilon": tr.epsilon(step), "charts/episodes": tr.episodes,
-                              "charts/steps_per_second": step / max(time.perf_counter() - t0, 1e-9)})
+                              "charts/steps_per_second": (step - start) / max(time.perf_counter() - t0, 1e-9)})
         if should_stop is not None and should_stop():
             raise _Stop
 
