@@ -54,13 +54,21 @@ def bootstrap_choice(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor
     continuation one learner has found reaches the others at once instead of through their
     own slow bootstraps. Ties keep the learner's own continuation.
     """
+    source, a_star, _ = _choices(agent, p_select, accrued, t, legal, across_learners)
+    return source, a_star
+
+
+def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor,
+             legal: torch.Tensor | None, across_learners: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`bootstrap_choice` and each learner's own greedy action ``[M, B]``, from one utility evaluation."""
     M, B, A, K = p_select.shape
     u = evaluate_many(agent.utilities, translated_atoms(agent.atoms, accrued, t, agent.gamma)).to(p_select.dtype)  # [M, B, K]
     if not across_learners:
         q = torch.einsum("mbak,mbk->mba", p_select, u)
         if legal is not None:
             q = mask_illegal(q, legal)
-        return torch.arange(M)[:, None].expand(M, B), q.argmax(-1)
+        greedy = q.argmax(-1)
+        return torch.arange(M)[:, None].expand(M, B), greedy, greedy
     q = torch.einsum("jbak,mbk->mbja", p_select, u)                                       # [M, B, M_j, A]
     if legal is not None:
         q = q.masked_fill(~legal[None, :, None, :], float("-inf"))
@@ -70,7 +78,7 @@ def bootstrap_choice(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor
     keep = best <= own_best                                                                # ties: own continuation
     source = torch.where(keep, torch.arange(M)[:, None].expand(M, B), flat // A)
     a_star = torch.where(keep, own_a, flat % A)
-    return source, a_star
+    return source, a_star, own_a
 
 
 def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tensor, next_accrued: torch.Tensor,
@@ -157,7 +165,7 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     p_all = torch.softmax(target_net(x), dim=-1)                                 # [M, nB, A, K]
     p_sel = torch.softmax(select_net(x), dim=-1) if select_net is not None else p_all
     legal_all = agent.legal(obs_all) if agent.task.has_action_mask else None
-    _, greedy = bootstrap_choice(agent, p_sel, acc_all, t_all, legal_all, False)
+    source_all, a_all, greedy = _choices(agent, p_sel, acc_all, t_all, legal_all, across_learners)  # [M, nB]
     greedy = greedy.view(M, n, B)                                                # [M, n, B]: each learner's own
     # h = rewards kept per learner: 1 + the leading run of k >= 1 whose stored action is greedy
     keep = torch.ones(M, B, dtype=torch.bool)
@@ -177,7 +185,6 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     flat = ((h - 1) * B + torch.arange(B)[None, :])                              # [M, B] rows of the nB states
     if across_learners:
         # the bootstrap at s_h may take another learner's continuation (the chain above is m's own)
-        source_all, a_all = bootstrap_choice(agent, p_sel, acc_all, t_all, legal_all, True)  # [M, nB]
         source, a_star = source_all.gather(1, flat), a_all.gather(1, flat)       # [M, B]
         p_star = p_all[source, flat, a_star]                                       # [M, B, K]
     else:
