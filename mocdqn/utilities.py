@@ -153,6 +153,38 @@ def _dst_debt(returns: torch.Tensor, debt: float, deadline: float, fee: float, p
 
 
 @dataclass(frozen=True)
+class Threshold:
+    """A scalar parameter ``v`` that the utility compares with ``x = sign * r[objective]``.
+
+    ``passes`` says which side passes: "at-least" (x >= v: debt against treasure) or "at-most"
+    (x <= v: deadline against time = -r1).
+    """
+
+    objective: int
+    sign: float
+    passes: Literal["at-least", "at-most"]
+    label: str = ""   # what x is, for messages ("steps taken (-time)"); default: the objective's name
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"objective": self.objective, "sign": self.sign, "passes": self.passes, "label": self.label}
+
+    def span(self, v_min: Sequence[float], v_max: Sequence[float]) -> tuple[float, float]:
+        """The interval of x that a support [v_min, v_max] represents (clipped returns land on its ends)."""
+        a, b = self.sign * v_min[self.objective], self.sign * v_max[self.objective]
+        return (min(a, b), max(a, b))
+
+    def faithful(self, value: float, v_min: Sequence[float], v_max: Sequence[float]) -> bool:
+        """Whether every return clipped onto the support's ends falls on the same side of ``value``
+        as the return itself.
+
+        At least: returns below lo land on lo and fail iff value > lo; above hi land on hi and pass
+        iff value <= hi. So (lo, hi] is faithful. At most, by the mirror argument, [lo, hi).
+        """
+        lo, hi = self.span(v_min, v_max)
+        return lo < value <= hi if self.passes == "at-least" else lo <= value < hi
+
+
+@dataclass(frozen=True)
 class ParamSpec:
     """One parameter of a utility, as a dashboard needs it to build a control.
 
@@ -165,6 +197,9 @@ class ParamSpec:
         range: suggested (min, max) for a slider, ``None`` where no range is meaningful.
         vector_default: d -> default list, for vectors.
         positive: the value (every entry) must be > 0.
+        threshold: for a scalar the utility compares against one objective's return (the DST
+            debt and deadline), how: see :class:`Threshold`. An agent whose return support stops
+            short of the value cannot tell on which side of it a clipped return falls.
     """
 
     name: str
@@ -175,6 +210,7 @@ class ParamSpec:
     range: tuple[float, float] | None = None
     vector_default: Callable[[int], list[float]] | None = None
     positive: bool = False
+    threshold: Threshold | None = None
 
     def default_for(self, n_objectives: int | None) -> ParamValue:
         """The default value, resolved for d objectives (``None`` if it needs an unknown d)."""
@@ -192,6 +228,7 @@ class ParamSpec:
             "default_doc": self.default_doc or _format_value(self.default),
             "description": self.description,
             "range": list(self.range) if self.range is not None else None,
+            "threshold": self.threshold.to_dict() if self.threshold is not None else None,
         }
 
 
@@ -297,8 +334,10 @@ _DEFINITIONS: dict[str, _Definition] = {
             "dst-debt",
             "Deep-Sea-Treasure debt/deadline (d=2, r0 treasure, time = -r1)",
             (
-                ParamSpec("debt", "scalar", "treasure owed; less scores the penalty", 20.0, range=(0.0, 125.0)),
-                ParamSpec("deadline", "scalar", "steps allowed before the late fee", 19.0, range=(0.0, 50.0)),
+                ParamSpec("debt", "scalar", "treasure owed; less scores the penalty", 20.0, range=(0.0, 125.0),
+                          threshold=Threshold(0, 1.0, "at-least")),
+                ParamSpec("deadline", "scalar", "steps allowed before the late fee", 19.0, range=(0.0, 50.0),
+                          threshold=Threshold(1, -1.0, "at-most", "steps taken (-time)")),
                 ParamSpec("fee", "scalar", "fixed late fee, added to (time - deadline)^2", 1.0, range=(0.0, 10.0)),
                 ParamSpec("penalty", "scalar", "utility if treasure < debt", -100.0, range=(-200.0, 0.0)),
             ),
@@ -505,10 +544,39 @@ class Utility:
                             "default_doc": _format_value(value),
                             "description": "named number in the expression",
                             "range": None,
+                            "threshold": None,
                             "value": value,
                         }
                     )
         return rows
+
+    def support_caveats(self, v_min: Sequence[float], v_max: Sequence[float],
+                        objective_names: Sequence[str] | None = None) -> list[str]:
+        """One sentence per threshold parameter that a return support [v_min, v_max] cannot resolve.
+
+        ``v_min`` and ``v_max`` bound the returns this utility is applied to: for an agent at
+        (accrued, t), accrued + gamma^t * its support. Returns outside are clipped onto the edge
+        atoms; a threshold outside the span
+        the support represents (see :meth:`Threshold.faithful`) then scores some clipped returns on
+        the wrong side, so the agent's expected utilities (and its greedy action) are not to be trusted.
+        """
+        out = []
+        for spec in self._definition.params:
+            th = spec.threshold
+            value = self._params.get(spec.name)
+            if th is None or not isinstance(value, (int, float)) or th.objective >= len(v_min):
+                continue
+            if th.faithful(float(value), v_min, v_max):
+                continue
+            lo, hi = th.span(v_min, v_max)
+            name = objective_names[th.objective] if objective_names else f"r{th.objective}"
+            x = th.label or (name if th.sign == 1 else f"{_format_value(th.sign)}*{name}")
+            allowed = f"({_format_value(lo)}, {_format_value(hi)}]" if th.passes == "at-least" else \
+                f"[{_format_value(lo)}, {_format_value(hi)})"
+            out.append(f"{spec.name}={_format_value(value)} is outside {allowed}, the range of {x} that the agent's "
+                       f"return support represents here: returns beyond it are clipped onto its edge, so the agent "
+                       f"cannot tell on which side of {spec.name} they fall, and its expected utilities are unreliable")
+        return out
 
     def _key(self) -> tuple[str, tuple[tuple[str, Any], ...]]:
         return self.name, tuple(sorted((k, _freeze(v)) for k, v in self._params.items()))

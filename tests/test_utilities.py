@@ -399,3 +399,49 @@ def test_evaluate_many_equals_one_by_one_for_every_family():
     assert stacked.shape == (len(us), 3, 7)
     for m, u in enumerate(us):
         torch.testing.assert_close(stacked[m], u(returns))
+
+
+# --- thresholds and the support ---------------------------------------------------------
+
+
+def _side_kept_under_clipping(spec: str, v_min, v_max) -> bool:
+    """Whether clipping every return of a fine grid onto [v_min, v_max] leaves dst-debt's verdict
+    (paid / on time) unchanged: the property `Threshold.faithful` claims, checked by brute force."""
+    u = utility(spec)
+    treasure = torch.linspace(v_min[0] - 30.0, v_max[0] + 30.0, 1201, dtype=torch.float64)
+    time = torch.linspace(v_min[1] - 30.0, v_max[1] + 30.0, 1201, dtype=torch.float64)
+    grid = torch.cartesian_prod(treasure, time)
+    clipped = torch.maximum(torch.minimum(grid, grid.new_tensor(v_max)), grid.new_tensor(v_min))
+    # the verdict: penalty (not paid), kept (on time) or late, as a class per return
+    def verdict(r):
+        v = u(r)
+        kept = r[:, 0] - u.params["debt"]
+        return torch.where(v == u.params["penalty"], 0, torch.where(torch.isclose(v, kept), 1, 2))
+    return bool(torch.equal(verdict(grid), verdict(clipped)))
+
+
+@pytest.mark.parametrize("debt, deadline", [(20, 19), (23.7, 0), (19.95, 24.5), (21, 12)])
+def test_thresholds_inside_the_faithful_span_survive_clipping(debt, deadline):
+    v_min, v_max = [19.9, -25.0], [23.7, 0.0]
+    spec = f"dst-debt:debt={debt},deadline={deadline},penalty=-1000"
+    assert utility(spec).support_caveats(v_min, v_max) == []
+    assert _side_kept_under_clipping(spec, v_min, v_max)
+
+
+@pytest.mark.parametrize("debt, deadline, flagged", [(19.9, 19, "debt"), (5, 19, "debt"), (24, 19, "debt"),
+                                                     (20, 25, "deadline"), (20, 40, "deadline"), (20, -1, "deadline")])
+def test_thresholds_outside_it_are_flagged_and_do_change_a_verdict(debt, deadline, flagged):
+    v_min, v_max = [19.9, -25.0], [23.7, 0.0]
+    spec = f"dst-debt:debt={debt},deadline={deadline},penalty=-1000"
+    caveats = utility(spec).support_caveats(v_min, v_max, ["treasure", "time"])
+    assert len(caveats) == 1 and caveats[0].startswith(f"{flagged}=")
+    assert ("treasure" if flagged == "debt" else "steps taken") in caveats[0]
+    assert not _side_kept_under_clipping(spec, v_min, v_max)
+
+
+def test_threshold_schema_and_utilities_without_thresholds():
+    rows = {r["name"]: r for r in utility("dst-debt").schema()}
+    assert rows["debt"]["threshold"] == {"objective": 0, "sign": 1.0, "passes": "at-least", "label": ""}
+    assert rows["deadline"]["threshold"]["passes"] == "at-most" and rows["fee"]["threshold"] is None
+    assert utility("product", n_objectives=2).support_caveats([0.0, 0.0], [1.0, 1.0]) == []
+    assert utility("expr:r0 - c; c=100", n_objectives=2).support_caveats([0.0, 0.0], [1.0, 1.0]) == []

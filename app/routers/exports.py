@@ -24,7 +24,8 @@ def filename(payload: dict, ext: str) -> str:
 
 
 def to_csv(payload: dict) -> str:
-    """One row per action x atom of the shown pair, then expected return/utility rows per action."""
+    """One row per action x atom of the shown pair, then expected return/utility rows per action,
+    then one row per caveat (a utility threshold the support cannot resolve)."""
     names = payload["objective_names"]
     i, j = payload["pair"]
     ax_i, ax_j = payload["axes"]
@@ -40,6 +41,8 @@ def to_csv(payload: dict) -> str:
             w.writerow(["expected_return", a["action"], a["name"], name, "", repr(a["expected_return"][k])])
         w.writerow(["expected_utility", a["action"], a["name"], payload["utility_spec"], "",
                     repr(a["expected_utility"]) if a["expected_utility"] is not None else ""])
+    for text in payload.get("caveats", []):
+        w.writerow(["caveat", "", "", text, "", ""])
     return buf.getvalue()
 
 

@@ -364,7 +364,20 @@ class DistributionService:
             "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
             "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
             "optimum": optimum_json(opt, q, u, task), "terminal": terminal,
+            "caveats": support_caveats(task, support, u, q),
         }
+
+
+def support_caveats(task: mocdqn.Task, support, utility: mocdqn.Utility, q: Query) -> list[str]:
+    """Threshold parameters of ``utility`` that the agent's support cannot resolve at (accrued, t).
+
+    The utility sees accrued + gamma^t Z, so the represented returns are the support shifted and
+    scaled the same way (see `Utility.support_caveats`).
+    """
+    scale = np.asarray(task.gamma, dtype=np.float64) ** q.t
+    lo = q.accrued + scale * np.asarray(support.v_min, dtype=np.float64)
+    hi = q.accrued + scale * np.asarray(support.v_max, dtype=np.float64)
+    return utility.support_caveats(lo.tolist(), hi.tolist(), list(task.objective_names))
 
 
 def _finite(x) -> float | None:

@@ -224,7 +224,7 @@ function utilityPresets() {
 
 function renderUtility() {
   const u = app.view.utility || app.agent.utility;
-  app.utilityForm.render(u, app.agent.objectives, utilityPresets());
+  app.utilityForm.render(u, app.agent.objectives, utilityPresets(), app.agent.support);
   $("utility-spec").value = toCompact(u);
 }
 
@@ -413,6 +413,9 @@ function renderSummary(dist) {
   answered.className = `answered-by ${dist.answered_by}`;
   answered.textContent = answeredByText(dist);
   answered.dataset.answeredBy = dist.answered_by;
+  const caveats = $("caveats");
+  caveats.replaceChildren(...(dist.caveats || []).map((text) => Object.assign(document.createElement("li"), { textContent: text })));
+  caveats.hidden = !(dist.caveats || []).length;
 
   const tbody = $("actions-table").querySelector("tbody");
   tbody.replaceChildren();

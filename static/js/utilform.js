@@ -26,6 +26,14 @@ export function vectorGuess(row, d) {
   return Array.from({ length: d }, () => (lo + hi) / 2);
 }
 
+/** The values of sign * r[objective] that a support {v_min, v_max} represents, or null. */
+export function thresholdSpan(threshold, support) {
+  if (!threshold || !support || !(threshold.objective < support.v_min.length)) return null;
+  const a = threshold.sign * support.v_min[threshold.objective];
+  const b = threshold.sign * support.v_max[threshold.objective];
+  return [Math.min(a, b), Math.max(a, b)];
+}
+
 function node(tag, attrs = {}, text = null) {
   const element = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) {
@@ -55,9 +63,14 @@ export class UtilityForm {
     return this.utilities.find((u) => u.name === name)?.params || [];
   }
 
-  /** Render the controls for `utility` ({name, params}); does not call onChange. */
-  render(utility, objectiveNames, presets = {}) {
+  /**
+   * Render the controls for `utility` ({name, params}); does not call onChange. `support`
+   * ({v_min, v_max}, the agent's) bounds the sliders of threshold parameters (the DST debt and
+   * deadline) to the returns the agent can represent; a typed value may still go beyond.
+   */
+  render(utility, objectiveNames, presets = {}, support = null) {
     this.utility = { name: utility.name, params: { ...(utility.params || {}) } };
+    this.support = support;
     this.objectiveNames = objectiveNames;
     this.presets = presets;
     const d = objectiveNames.length;
@@ -108,7 +121,7 @@ export class UtilityForm {
   switchFamily(name) {
     const params = { ...(this.presets[name] || {}) };
     if (name === "expr" && params.expr === undefined) params.expr = this.objectiveNames.map((_, k) => `r${k}`).join(" + ");
-    this.render({ name, params }, this.objectiveNames, this.presets);
+    this.render({ name, params }, this.objectiveNames, this.presets, this.support);
     this.emit();
   }
 
@@ -118,7 +131,7 @@ export class UtilityForm {
 
   scalarControl(row, value, label, set, key) {
     const wrap = node("div", { class: "param", title: `${row.description} (default ${row.default_doc})` });
-    const [lo, hi] = row.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+    const [lo, hi] = thresholdSpan(row.threshold, this.support) || row.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
     wrap.append(node("span", { class: "param-name" }, label));
     const slider = node("input", {
       type: "range",

@@ -427,3 +427,25 @@ def test_plot_builders_on_a_worked_example(page, live_server):
     assert "E[u] = 2.5" in out["compositeTitles"][0] and "greedy" in out["compositeTitles"][1]
     assert out["cmax"] == 1
     assert out["atoms"] == [[0, 10, 20], [0, 1, 2, 3]]
+
+
+def test_threshold_sliders_follow_the_support_and_values_beyond_it_are_flagged(page, live_server):
+    """The debt slider spans the treasure the agent's support represents; a debt outside it is
+    answered with the API's caveat, shown beside the decision."""
+    token = open_dashboard(page, live_server)
+    info = agent_info(live_server)
+    lo, hi = info["support"]["v_min"][0], info["support"]["v_max"][0]
+    slider = page.locator('#utility-form input[type="range"][data-param="debt"]')
+    assert float(slider.get_attribute("min")) == pytest.approx(min(lo, 20.0))
+    assert float(slider.get_attribute("max")) == pytest.approx(max(hi, 20.0))
+    assert page.locator("#caveats").is_hidden()
+
+    debt = page.locator('#utility-form input.param-number[data-param="debt"]')
+    outside = lo - 1.0
+    debt.fill(str(outside))
+    wait_update(page, token)
+    api = api_distribution(live_server, shown_view(page))
+    assert api["caveats"] and f"debt={outside:g}" in api["caveats"][0]
+    assert page.locator("#caveats").is_visible()
+    assert page.locator("#caveats li").all_inner_texts() == api["caveats"]
+    assert_no_console_errors(page)

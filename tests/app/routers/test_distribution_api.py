@@ -180,3 +180,21 @@ def test_response_matches_the_documented_schema(client, agent, body):
     got = post(client, agent, **body).json()
     model = DistributionResponse.model_validate(got)
     assert model.rollout.return_ == got["rollout"]["return"]
+
+
+def test_caveats_name_thresholds_beyond_the_support_at_the_queried_accrued_and_t(client, agents):
+    """A debt or deadline the agent's support cannot resolve is flagged; the span moves with accrued."""
+    support = agents["dst-deadlines"].support
+    lo_t, hi_t = -support.v_max[1], -support.v_min[1]          # steps the support represents from here
+    inside = {"debt": (support.v_min[0] + support.v_max[0]) / 2, "deadline": (lo_t + hi_t) / 2}
+    assert post(client, "dst-deadlines", state=[0, 0], utility={"name": "dst-debt", "params": inside}).json()["caveats"] == []
+    body = post(client, "dst-deadlines", state=[0, 0],
+                utility={"name": "dst-debt", "params": {**inside, "debt": support.v_max[0] + 1}}).json()
+    assert len(body["caveats"]) == 1 and body["caveats"][0].startswith(f"debt={support.v_max[0] + 1:g} is outside")
+    # a deadline just past the support from the start is inside it three steps later (accrued time -3)
+    late = {**inside, "deadline": hi_t + 1}
+    assert "deadline=" in post(client, "dst-deadlines", state=[0, 0], utility={"name": "dst-debt", "params": late}).json()["caveats"][0]
+    assert post(client, "dst-deadlines", state=[2, 1], accrued=[0, -3], t=3,
+                utility={"name": "dst-debt", "params": late}).json()["caveats"] == []
+    # utilities without thresholds never carry caveats
+    assert post(client, "dst-deadlines", state=[0, 0], utility="product").json()["caveats"] == []

@@ -33,6 +33,7 @@ def test_csv_export_rows(client):
         i, j = shown["axes"][0].index(x), shown["axes"][1].index(y)
         assert p == shown["actions"][a]["joint"][i][j]
         assert row[2] == shown["action_names"][a]
+    assert [row[3] for row in rows if row[0] == "caveat"] == shown["caveats"]
     eu = {int(row[1]): float(row[5]) for row in rows if row[0] == "expected_utility"}
     assert eu == {a["action"]: a["expected_utility"] for a in shown["actions"]}
     er = [(int(row[1]), row[3], float(row[5])) for row in rows if row[0] == "expected_return"]
@@ -44,3 +45,11 @@ def test_csv_export_rows(client):
 def test_export_bad_format_and_bad_body(client, client_error):
     client_error(client.post("/api/agents/dst-deadlines/export?format=xlsx", json=BODY), "format", 422)
     client_error(client.post("/api/agents/dst-deadlines/export?format=csv", json={**BODY, "state": [5, 0]}), "state", 422)
+
+
+def test_csv_export_carries_the_caveats(client):
+    body = {**BODY, "utility": "dst-debt:debt=500,deadline=17.5"}
+    shown = client.post("/api/agents/dst-deadlines/distribution", json=body).json()
+    rows = list(csv.reader(io.StringIO(client.post("/api/agents/dst-deadlines/export?format=csv", json=body).text)))
+    caveats = [row[3] for row in rows if row[0] == "caveat"]
+    assert caveats == shown["caveats"] and len(caveats) == 1 and caveats[0].startswith("debt=500 is outside")

@@ -49,15 +49,16 @@ def test_shipped_toy_learned_the_esr_values(shipped_client):
     assert body["rollout"]["utility"] == pytest.approx(body["optimum"]["value"]) == pytest.approx(15.0)
 
 
-@pytest.mark.parametrize("agent_id", ["fruit-tree-3-product", "fruit-tree-2-table1"])
-def test_shipped_fruit_tree_agents_are_optimal_for_every_learner(shipped_client, agent_id):
-    """Each learner's greedy rollout from the root attains the exact optimum of its utility."""
+@pytest.mark.parametrize("agent_id", ["fruit-tree-3-product", "fruit-tree-2-table1", "dst-deadlines"])
+def test_shipped_agents_are_optimal_for_every_learner(shipped_client, agent_id):
+    """Each learner's greedy rollout from the start attains the exact optimum of its utility."""
     if not (REPO / "agents" / agent_id / "config.json").is_file():
         pytest.skip(f"agents/{agent_id} is not there (yet)")
     info = next(a for a in shipped_client.get("/api/agents").json() if a["id"] == agent_id)
     for learner in info["learners"]:
         body = shipped_client.post(f"/api/agents/{agent_id}/distribution",
                                    json={"state": [0, 0], "learner": learner["index"]}).json()
+        assert body["learner"] == learner["index"]
         assert body["answered_by"] == "learner"
         assert body["rollout"]["utility"] == pytest.approx(body["optimum"]["value"], rel=1e-6), learner
 
