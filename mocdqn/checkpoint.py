@@ -13,7 +13,8 @@ Layout::
 Writes are atomic and ordered so that a crash at any instant leaves a loadable
 checkpoint: the new weights file is written under a temporary name, flushed and
 renamed; only then is ``config.json`` (which names the weights file and its SHA-256)
-replaced the same way; the previous weights file is deleted last.
+replaced the same way; the previous weights and trainer files are deleted last, with any
+that an interrupted save left unreferenced.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import datetime as _dt
 import hashlib
 import json
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +46,9 @@ FORMAT_VERSION = 1
 CONFIG_NAME = "config.json"
 TIMELINE_NAME = "timeline.safetensors"
 TIMELINE_MAX_BYTES = 64 * 2**20
+
+
+_ORPHAN = re.compile(r"(weights|trainer)-\d{9}\.safetensors")   # what save() writes, and only that
 
 
 class CheckpointError(ValueError):
@@ -106,7 +111,6 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
     blob = st_save(tensors, metadata={"format": FORMAT, "version": str(FORMAT_VERSION)})
     weights_name = f"weights-{agent.steps:09d}.safetensors"
     atomic_write_bytes(directory / weights_name, blob)
-    previous = _read_json_quietly(directory / CONFIG_NAME)
     config = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -132,15 +136,12 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
     if trainer_entry is not None:
         config["trainer"] = trainer_entry
     atomic_write_bytes(directory / CONFIG_NAME, (json.dumps(config, indent=2) + "\n").encode())
-    # only now are the previous weights and trainer files unreferenced
-    if previous:
-        keep = {weights_name, trainer_entry["file"] if trainer_entry else None}
-        prev_trainer = previous.get("trainer")
-        for name in (previous.get("weights"), prev_trainer.get("file") if isinstance(prev_trainer, dict) else None):
-            if name is not None and Path(str(name)).name not in keep:
-                old = directory / Path(str(name)).name
-                if old.exists():
-                    old.unlink()
+    # only now are the previous weights and trainer files unreferenced; so is anything an
+    # interrupted save left behind (files written before a crash kept the config from naming them)
+    keep = {weights_name, trainer_entry["file"] if trainer_entry else None}
+    for old in list(directory.glob("weights-*.safetensors")) + list(directory.glob("trainer-*.safetensors")):
+        if old.name not in keep and _ORPHAN.fullmatch(old.name):
+            old.unlink(missing_ok=True)
     return directory / CONFIG_NAME
 
 
@@ -164,13 +165,6 @@ def load_trainer_state(directory: str | Path) -> tuple[dict[str, torch.Tensor], 
     except (SafetensorError, ValueError, RuntimeError) as e:
         raise CheckpointError(f"{tpath}: not a readable safetensors file ({e})") from None
     return tensors, entry
-
-
-def _read_json_quietly(path: Path) -> dict | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def read_config(directory: str | Path) -> dict:

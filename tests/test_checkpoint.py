@@ -84,6 +84,14 @@ def test_interrupted_save_leaves_the_previous_checkpoint_loadable(trained, monke
     assert old.steps == 60
     np.testing.assert_array_equal(old.return_distribution(np.array([0, 0]), None, 0).probs, before)
     assert not list(path.glob("*.tmp"))
+    # the interrupted save's weights are an orphan until the next save, which removes it
+    assert (path / "weights-000000099.safetensors").is_file()
+    (path / "weights-notes.safetensors").write_bytes(b"a user's file: not save()'s to delete")
+    agent.steps = 120
+    save(agent, path)
+    assert sorted(p.name for p in path.iterdir()) == ["config.json", "weights-000000120.safetensors",
+                                                      "weights-notes.safetensors"]
+    assert load(path).steps == 120
 
 
 def test_truncated_weights_name_the_file(trained):
