@@ -64,6 +64,7 @@ __all__ = [
     "PARAMS_SCHEMA",
     "UTILITY_NAMES",
     "ParamSpec",
+    "Threshold",
     "Utility",
     "UtilityError",
     "describe_utilities",
@@ -556,9 +557,9 @@ class Utility:
 
         ``v_min`` and ``v_max`` bound the returns this utility is applied to: for an agent at
         (accrued, t), accrued + gamma^t * its support. Returns outside are clipped onto the edge
-        atoms; a threshold outside the span
-        the support represents (see :meth:`Threshold.faithful`) then scores some clipped returns on
-        the wrong side, so the agent's expected utilities (and its greedy action) are not to be trusted.
+        atoms; a threshold outside the span the support represents (see :meth:`Threshold.faithful`)
+        then scores some clipped returns on the wrong side, so the agent's expected utilities (and
+        its greedy action) are not to be trusted.
         """
         out = []
         for spec in self._definition.params:
