@@ -1,7 +1,7 @@
 """Typed dependencies: routes ask for what they need, `create_app` put it on ``app.state``."""
 from __future__ import annotations
 
-from typing import Annotated, Optional
+from typing import Annotated
 
 from fastapi import Depends, Request
 
@@ -40,5 +40,5 @@ SettingsDep = Annotated[Settings, Depends(_settings)]
 RegistryDep = Annotated[Registry, Depends(_registry)]
 DistributionsDep = Annotated[DistributionService, Depends(_distributions)]
 RunsDep = Annotated[RunManager, Depends(_runs)]
-SceneDep = Annotated[Optional[Scene], Depends(_scene)]
+SceneDep = Annotated[Scene | None, Depends(_scene)]
 AgentDep = Annotated[AgentEntry, Depends(_agent)]

@@ -99,10 +99,10 @@ def main() -> None:
     import shutil
 
     import mocdqn
-    from mocdqn.utilities import expand_family
     from app.main import create_app
     from app.services.distribution import OracleCache
     from app.settings import Settings
+    from mocdqn.utilities import expand_family
 
     scratch = Path(tempfile.mkdtemp(prefix="dashboard-bench-"))
     agents_dir = scratch / "agents"
@@ -178,7 +178,8 @@ def main() -> None:
     print(f"{'agent':<26}{'K':>7}{'A':>3}  {'answered_by':<16}{'1st':>7}{'cached p50':>11}{'p95':>8}  "
           f"{'first-visit p50':>16}{'p95':>8}  {'drag p50':>9}{'p95':>8}  {'uncached p50':>13}{'p95':>8}  n")
     for agent_id, source, K, A, answered, cached, first, drag, uncached in rows:
-        print(f"{agent_id:<26}{K:>7}{A:>3}  {answered:<16}{cached[0]:>7.0f}{statistics.median(cached):>11.1f}{percentile(cached, 95):>8.1f}  "
+        print(f"{agent_id:<26}{K:>7}{A:>3}  {answered:<16}{cached[0]:>7.0f}"
+              f"{statistics.median(cached):>11.1f}{percentile(cached, 95):>8.1f}  "
               f"{statistics.median(first):>16.1f}{percentile(first, 95):>8.1f}  "
               f"{statistics.median(drag):>9.1f}{percentile(drag, 95):>8.1f}  "
               f"{statistics.median(uncached):>13.1f}{percentile(uncached, 95):>8.1f}  "

@@ -61,7 +61,8 @@ def main() -> None:
         t_scat = time_ms(lambda: project_scatter(probs, rewards, discounts, support), max(3, args.repeats // 10))
         diff = (a - b).abs().max().item()
         mass = (a.sum(1) - 1).abs().max().item()
-        print(f"{d:>2} {n:>3} {support.n_total:>6} {B:>3} | {t_proj:>10.3f} {t_scat:>10.2f} {t_scat / t_proj:>7.0f}x | {diff:.1e}    {mass:.1e}")
+        print(f"{d:>2} {n:>3} {support.n_total:>6} {B:>3} | {t_proj:>10.3f} {t_scat:>10.2f} {t_scat / t_proj:>7.0f}x | "
+              f"{diff:.1e}    {mass:.1e}")
     B = 64
     print()
     print(f"{'M learners, one batch (B = 64, float32)':<32} {'K':>5} {'M':>3} | {'rows repeated':>13} {'shared':>7} "

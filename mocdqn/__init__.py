@@ -44,6 +44,6 @@ def train(task, utility=None, *, utilities=None, steps: int, seed: int = 0, conf
                      progress=progress).agent
 
 
-__all__ = ["Agent", "CheckpointError", "Timeline", "load_timeline", "Config", "ConfigError", "ReturnDistribution", "Support", "SupportError",
-           "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate", "exact_optimum",
+__all__ = ["Agent", "CheckpointError", "Timeline", "load_timeline", "Config", "ConfigError", "ReturnDistribution",
+           "Support", "SupportError", "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate", "exact_optimum",
            "fraction_of_optimum", "greedy_path", "load", "make_task", "project", "save", "train", "utility"]

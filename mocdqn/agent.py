@@ -12,8 +12,9 @@ M = 1 is single-policy MO-CDQN, M > 1 Distributed MO-CDQN (paper Sec. 4.2).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -21,7 +22,8 @@ import torch
 from .config import Config
 from .network import DistributionNetwork
 from .support import Support
-from .utilities import Utility, evaluate_many, utility as make_utility
+from .utilities import Utility, evaluate_many
+from .utilities import utility as make_utility
 
 
 def translated_atoms(atoms: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor, gamma: torch.Tensor) -> torch.Tensor:

@@ -29,17 +29,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 import torch
 from safetensors import SafetensorError
-from safetensors.torch import load as st_load, save as st_save
+from safetensors.torch import load as st_load
+from safetensors.torch import save as st_save
 
 from . import __version__
 from .agent import Agent, network_dims
 from .config import Config, ConfigError
 from .network import DistributionNetwork
 from .support import Support, SupportError
-from .utilities import UtilityError, utility as make_utility
+from .utilities import UtilityError
+from .utilities import utility as make_utility
 
 FORMAT = "mocdqn-checkpoint"
 FORMAT_VERSION = 1

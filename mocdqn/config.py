@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from typing import Any
 
 
 class ConfigError(ValueError):
@@ -116,7 +117,7 @@ class Config:
             in_range("exploration_duration", 1.0, 100.0, lo_open=True)
         in_range("max_grad_norm", 0.0, 1e9, lo_open=True)
 
-    def replace(self, **changes: Any) -> "Config":
+    def replace(self, **changes: Any) -> Config:
         return dataclasses.replace(self, **changes)
 
     def to_json(self) -> dict:
@@ -125,7 +126,7 @@ class Config:
         return out
 
     @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> "Config":
+    def from_json(cls, data: Mapping[str, Any]) -> Config:
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:

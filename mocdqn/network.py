@@ -9,7 +9,7 @@ learner.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn
@@ -77,7 +77,7 @@ class DistributionNetwork(nn.Module):
         out = _TakenActionLayer.apply(h[:, order], last.weight, last.bias, counts, self.n_atoms)
         return out[:, torch.argsort(order)]
 
-    def select(self, learners: list[int]) -> "DistributionNetwork":
+    def select(self, learners: list[int]) -> DistributionNetwork:
         """A new network holding copies of some learners' parameters (e.g. to export one learner)."""
         out = DistributionNetwork(len(learners), self.n_in, self.n_actions, self.n_atoms, self.hidden)
         with torch.no_grad():

@@ -23,7 +23,7 @@ import math
 from collections import OrderedDict, defaultdict
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import torch
@@ -95,19 +95,19 @@ class Oracle:
 
     # ---- queries ---------------------------------------------------------------------------------
 
-    def value(self, state: Any = None, accrued: Optional[Sequence[float]] = None, t: int = 0) -> float:
+    def value(self, state: Any = None, accrued: Sequence[float] | None = None, t: int = 0) -> float:
         """Exact ESR optimum E[u(accrued + gamma^t Z)] from (state, accrued, t)."""
         root = self._solve(state, accrued, t)
         return self._v_best[root]
 
-    def action_values(self, state: Any, accrued: Optional[Sequence[float]] = None, t: int = 0) -> np.ndarray:
+    def action_values(self, state: Any, accrued: Sequence[float] | None = None, t: int = 0) -> np.ndarray:
         """float64 [n_actions]: exact ESR of taking each action, then acting optimally."""
         return self._q_best[self._solve(state, accrued, t)].copy()
 
-    def optimal_action(self, state: Any, accrued: Optional[Sequence[float]] = None, t: int = 0) -> int:
+    def optimal_action(self, state: Any, accrued: Sequence[float] | None = None, t: int = 0) -> int:
         return _argmax(self._q_best[self._solve(state, accrued, t)])
 
-    def optimum(self, state: Any = None, accrued: Optional[Sequence[float]] = None, t: int = 0) -> Optimum:
+    def optimum(self, state: Any = None, accrued: Sequence[float] | None = None, t: int = 0) -> Optimum:
         root = self._solve(state, accrued, t)
         steps, key = [], root
         while True:
@@ -128,7 +128,7 @@ class Oracle:
         )
 
     def return_distribution(
-        self, state: Any, action: int, accrued: Optional[Sequence[float]] = None, t: int = 0
+        self, state: Any, action: int, accrued: Sequence[float] | None = None, t: int = 0
     ) -> list[tuple[float, tuple[float, ...]]]:
         """The exact distribution of the future return Z(state, action) = sum_k gamma^k r_{t+k} (discounted
         from t, as the critic learns it: the episode's return is accrued + gamma^t Z) when taking `action`
@@ -175,7 +175,7 @@ class Oracle:
             )
         return self._model[key]
 
-    def _root(self, state: Any, accrued: Optional[Sequence[float]], t: int) -> _NodeKey:
+    def _root(self, state: Any, accrued: Sequence[float] | None, t: int) -> _NodeKey:
         task = self.task
         state = task.initial_state() if state is None else tuple(int(x) for x in np.asarray(state).reshape(-1))
         acc = (0.0,) * task.n_objectives if accrued is None else tuple(float(x) for x in np.asarray(accrued).reshape(-1))
@@ -187,7 +187,7 @@ class Oracle:
         self._acc.setdefault(key, acc)
         return key
 
-    def _solve(self, state: Any, accrued: Optional[Sequence[float]], t: int) -> _NodeKey:
+    def _solve(self, state: Any, accrued: Sequence[float] | None, t: int) -> _NodeKey:
         root = self._root(state, accrued, t)
         if root in self._v_best:
             return root
@@ -239,7 +239,7 @@ def _argmax(q: np.ndarray) -> int:
 
 
 _MODELS: dict[str, dict] = {}
-_GRAPHS: "OrderedDict[tuple, _Graph]" = OrderedDict()
+_GRAPHS: OrderedDict[tuple, _Graph] = OrderedDict()
 _GRAPH_CACHE_SIZE = 64
 
 
@@ -379,18 +379,18 @@ def _graph(task: Task, root: _NodeKey, root_acc: tuple[float, ...], decimals: in
 
 
 def exact_optimum(
-    task: Task, utility: Utility, *, state: Any = None, accrued: Optional[Sequence[float]] = None, t: int = 0
+    task: Task, utility: Utility, *, state: Any = None, accrued: Sequence[float] | None = None, t: int = 0
 ) -> Optimum:
     """The exact ESR optimum, an optimal trajectory and the worst ESR, from the initial state by default."""
     return Oracle(task, utility).optimum(state, accrued, t)
 
 
-def action_values(task: Task, utility: Utility, state: Any, accrued: Optional[Sequence[float]], t: int) -> np.ndarray:
+def action_values(task: Task, utility: Utility, state: Any, accrued: Sequence[float] | None, t: int) -> np.ndarray:
     """float64 [n_actions]: the exact ESR of taking each action in (state, accrued, t), then acting optimally."""
     return Oracle(task, utility).action_values(state, accrued, t)
 
 
-def optimal_action(task: Task, utility: Utility, state: Any, accrued: Optional[Sequence[float]], t: int) -> int:
+def optimal_action(task: Task, utility: Utility, state: Any, accrued: Sequence[float] | None, t: int) -> int:
     return Oracle(task, utility).optimal_action(state, accrued, t)
 
 
@@ -400,7 +400,7 @@ def return_distribution(
     action: int,
     *,
     utility: Utility,
-    accrued: Optional[Sequence[float]] = None,
+    accrued: Sequence[float] | None = None,
     t: int = 0,
 ) -> list[tuple[float, tuple[float, ...]]]:
     """See `Oracle.return_distribution`: [(probability, future return vector)], probabilities summing to 1."""

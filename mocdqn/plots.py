@@ -1,8 +1,8 @@
 """Static figures (matplotlib, headless): the paper's Figure 2 from a checkpoint."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 

@@ -26,9 +26,10 @@ import json
 import math
 import statistics
 import time
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Generator, Iterable, Sequence
+from typing import Any
 
 from .experiments import TABLE1_UTILITIES
 
@@ -76,7 +77,7 @@ class RunSpec:
         return out
 
     @classmethod
-    def from_json(cls, data: dict) -> "RunSpec":
+    def from_json(cls, data: dict) -> RunSpec:
         data = dict(data)
         data["utilities"] = tuple(data["utilities"])
         return cls(**data)

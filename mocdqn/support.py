@@ -8,9 +8,9 @@ probabilities.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
 
 import numpy as np
 import torch
@@ -123,7 +123,7 @@ class Support:
         return {"v_min": list(self.v_min), "v_max": list(self.v_max), "n_atoms": list(self.n_atoms)}
 
     @classmethod
-    def from_json(cls, data: dict) -> "Support":
+    def from_json(cls, data: dict) -> Support:
         missing = {"v_min", "v_max", "n_atoms"} - set(data)
         if missing:
             raise SupportError(f"support: missing field(s) {sorted(missing)}; needs v_min, v_max, n_atoms")

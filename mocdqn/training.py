@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 import torch
@@ -443,8 +443,8 @@ class Trainer:
         self._repeat_action, self._repeat_left = 0, 0
 
     # ----------------------------------------------------------------- loop
-    def run(self, steps: int, *, on_step: Callable[[int, "Trainer"], None] | None = None,
-            on_eval: Callable[[int, list[Evaluation], "Trainer"], None] | None = None,
+    def run(self, steps: int, *, on_step: Callable[[int, Trainer], None] | None = None,
+            on_eval: Callable[[int, list[Evaluation], Trainer], None] | None = None,
             on_episode: Callable[[int, dict], None] | None = None, start: int = 0,
             evaluate_at_end: bool = True) -> list[Evaluation]:
         """Train for ``steps`` environment steps (counting from ``start``)."""

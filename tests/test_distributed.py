@@ -61,7 +61,8 @@ def test_each_learner_bootstraps_with_its_own_utility():
     cfg = default_config(task.name, hidden=(8,))
     agent = new_agent(task, ["product", "max"], cfg)
     last = agent.network.layers[-1]
-    k = lambda p: int(np.argmin(((agent.support.atoms - np.asarray(p)) ** 2).sum(1)))
+    def k(p):
+        return int(np.argmin(((agent.support.atoms - np.asarray(p)) ** 2).sum(1)))
     with torch.no_grad():
         last.weight.zero_()
         last.bias.fill_(-50.0)
@@ -176,7 +177,7 @@ def test_across_learners_keeps_the_own_continuation_on_ties_and_equals_own_with_
 
 
 def test_nstep_one_step_across_learners_is_the_one_step_target():
-    from mocdqn.training import categorical_targets, new_agent, nstep_targets, Trainer
+    from mocdqn.training import Trainer, categorical_targets, new_agent, nstep_targets
 
     task = mocdqn.make_task("dst")
     cfg = mocdqn.default_config(task.name, relabel_fraction=0.0, learning_starts=10)

@@ -121,7 +121,7 @@ def test_task_env_deterministic_under_seed(task):
 
 def test_transitions_agree_with_the_real_env(task):
     """Every observed step is one of the model's outcomes, and the model's probabilities sum to 1."""
-    for obs, action, reward, terminated, truncated, next_obs in _rollout(task.make_env(), seed=1, n_steps=400):
+    for obs, action, reward, terminated, _truncated, next_obs in _rollout(task.make_env(), seed=1, n_steps=400):
         outcomes = task.transitions(task.state_of(obs), action)
         assert sum(p for p, *_ in outcomes) == pytest.approx(1.0)
         matches = [

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import csv
-import os
 import json
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 

@@ -277,7 +277,7 @@ def test_rebinding_a_utility_to_n_objectives():
 
 def test_schema_for_dashboards():
     assert tuple(PARAMS_SCHEMA) == UTILITY_NAMES
-    for name, specs in PARAMS_SCHEMA.items():
+    for specs in PARAMS_SCHEMA.values():
         for p in specs:
             assert p.kind in ("scalar", "vector", "expr")
             assert p.description

@@ -6,7 +6,8 @@ from fastapi.responses import JSONResponse
 
 from ..deps import AgentDep, DistributionsDep, RegistryDep
 from ..schemas import AgentInfo, DistributionRequest, DistributionResponse, LoadRequest, StatesResponse, TimelineResponse
-from ..services import distribution, layout, timeline as timeline_service
+from ..services import distribution, layout
+from ..services import timeline as timeline_service
 
 router = APIRouter(prefix="/api/agents", tags=["agents"])
 

@@ -23,7 +23,6 @@ from ..errors import ApiError, from_library
 from .layout import recipe_dict, recipe_key, states_listing, terminal_states
 from .registry import AgentEntry
 
-
 PROB_DECIMALS = 10
 
 

@@ -202,8 +202,8 @@ class MOCAC:
         pi = logp_all.exp()
         with torch.no_grad():
             # the critic just updated: its new estimate scores the actions
-            q = expected_utility(self.critic_probs(self.critic, obs, acc, t), self.atoms, torch.as_tensor(acc, dtype=torch.float32), torch.as_tensor(t),
-                                 self.gamma, self.utility)
+            q = expected_utility(self.critic_probs(self.critic, obs, acc, t), self.atoms,
+                                 torch.as_tensor(acc, dtype=torch.float32), torch.as_tensor(t), self.gamma, self.utility)
             adv = advantage(q, pi.detach(), a)
         entropy = -(pi * logp_all.masked_fill(pi == 0, 0.0)).sum(-1)
         actor_loss = -(adv * logp_all[torch.arange(B), a]).mean() - cfg.entropy_coef * entropy.mean()

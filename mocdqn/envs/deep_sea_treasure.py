@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import gymnasium as gym
 import numpy as np
 from gymnasium.spaces import Box
@@ -93,7 +91,7 @@ class DeepSeaTreasureMOCAC(DeepSeaTreasure):
     MO-Gymnasium's `DeepSeaTreasure`, which this class reuses, overriding only what hard-codes its maps.
     """
 
-    def __init__(self, render_mode: Optional[str] = None, float_state: bool = False):
+    def __init__(self, render_mode: str | None = None, float_state: bool = False):
         # The parent accepts only its own three maps; build it on one, then swap in ours and redo
         # the attributes that depend on the map's shape and values.
         super().__init__(render_mode=render_mode, dst_map=DEFAULT_MAP, float_state=float_state)

@@ -12,14 +12,15 @@ import math
 import warnings
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
-from typing import Any, Optional, Protocol
+from typing import Any, Protocol
 
 import gymnasium as gym
 import mo_gymnasium
 import numpy as np
 
 from mocdqn.envs.deep_sea_treasure import DST_ENV_IDS, DST_MAP_ARRAYS
-from mocdqn.envs.toy import ACTION_MASKS as TOY_ACTION_MASKS, ToyMOMDP
+from mocdqn.envs.toy import ACTION_MASKS as TOY_ACTION_MASKS
+from mocdqn.envs.toy import ToyMOMDP
 from mocdqn.envs.wrappers import KeepObjectives
 
 TASK_NAMES = ("toy", "fruit-tree", "deep-sea-treasure")
@@ -58,14 +59,14 @@ class _Adapter(Protocol):
     default_horizon: int
     any_objectives: bool  # whether a subset of objectives may be kept
 
-    def env_id(self, map: Optional[str]) -> str: ...
-    def n_features(self, map: Optional[str]) -> int: ...
-    def node_index(self, obs: np.ndarray, map: Optional[str]) -> np.ndarray: ...
-    def legal(self, obs: np.ndarray, map: Optional[str]) -> Optional[np.ndarray]: ...
+    def env_id(self, map: str | None) -> str: ...
+    def n_features(self, map: str | None) -> int: ...
+    def node_index(self, obs: np.ndarray, map: str | None) -> np.ndarray: ...
+    def legal(self, obs: np.ndarray, map: str | None) -> np.ndarray | None: ...
     def state_of(self, obs: Any) -> State: ...
     def observation(self, state: State) -> Any: ...
     def transitions(self, env: gym.Env, state: State, action: int) -> list[tuple[float, State, np.ndarray, bool]]: ...
-    def support(self, map: Optional[str], objectives: tuple[int, ...]) -> dict: ...
+    def support(self, map: str | None, objectives: tuple[int, ...]) -> dict: ...
 
 
 def _quiet_make(env_id: str, **kwargs) -> gym.Env:
@@ -228,7 +229,7 @@ class Task:
     """
 
     name: str
-    map: Optional[str]
+    map: str | None
     objectives: tuple[int, ...]
     objective_names: tuple[str, ...]
     gamma: tuple[float, ...]
@@ -256,7 +257,7 @@ class Task:
 
     # ---- environments ----------------------------------------------------------------------------
 
-    def make_env(self, render_mode: Optional[str] = None) -> gym.Env:
+    def make_env(self, render_mode: str | None = None) -> gym.Env:
         """A fresh env (via `mo_gymnasium.make`) truncated at `horizon` steps, with only the kept objectives."""
         a = self._adapter
         env = _quiet_make(a.env_id(self.map), render_mode=render_mode, max_episode_steps=self.horizon, **a.env_kwargs)
@@ -408,9 +409,9 @@ def make_task(
     name: str,
     *,
     objectives: Sequence[int] | str | None = None,
-    map: Optional[str] = None,
+    map: str | None = None,
     gamma: float | Sequence[float] | str | None = None,
-    horizon: Optional[int] = None,
+    horizon: int | None = None,
 ) -> Task:
     """Validate the parameters and build a `Task`; raises `TaskError` naming the bad parameter.
 
@@ -450,7 +451,7 @@ def _canonical_name(name: Any) -> str:
     return key
 
 
-def _canonical_map(name: str, map: Any) -> Optional[str]:
+def _canonical_map(name: str, map: Any) -> str | None:
     if name != "deep-sea-treasure":
         if map is not None:
             raise TaskError(f"map: only deep-sea-treasure has maps, got map={map!r} for {name}")

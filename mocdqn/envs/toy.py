@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -68,7 +66,7 @@ class ToyMOMDP(gym.Env, EzPickle):
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
-    def __init__(self, render_mode: Optional[str] = None):
+    def __init__(self, render_mode: str | None = None):
         EzPickle.__init__(self, render_mode)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: must be None or 'ansi', got {render_mode!r}")
@@ -92,7 +90,7 @@ class ToyMOMDP(gym.Env, EzPickle):
             raise ValueError(f"state/action: expected state in 0..2 and action in 0..1, got ({state}, {action})")
         return [(p, s2, np.array(r, dtype=np.float32), term) for p, s2, r, term in _MODEL[(state, action)]]
 
-    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._state = 0
         return np.int64(self._state), {"action_mask": ACTION_MASKS[self._state].copy()}

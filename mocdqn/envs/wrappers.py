@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Optional
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +23,7 @@ class KeepObjectives(gym.RewardWrapper, gym.utils.RecordConstructorArgs):
         (3,)
     """
 
-    def __init__(self, env: gym.Env, objectives: Optional[Sequence[int]] = None, k: Optional[int] = None):
+    def __init__(self, env: gym.Env, objectives: Sequence[int] | None = None, k: int | None = None):
         """Keep `objectives` (indices into the wrapped reward vector) or the first `k` objectives.
 
         Args:
@@ -45,7 +44,7 @@ class KeepObjectives(gym.RewardWrapper, gym.utils.RecordConstructorArgs):
         return np.asarray(reward)[self._index]
 
 
-def _check_selection(objectives: Optional[Sequence[int]], k: Optional[int], d: int) -> tuple[int, ...]:
+def _check_selection(objectives: Sequence[int] | None, k: int | None, d: int) -> tuple[int, ...]:
     if (objectives is None) == (k is None):
         raise ValueError(f"objectives/k: give exactly one of them, got objectives={objectives!r}, k={k!r}")
     if k is not None:

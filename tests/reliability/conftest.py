@@ -16,7 +16,6 @@ from pathlib import Path
 import httpx
 import pytest
 import torch
-
 from benchmarks.load import LiveServer
 
 from .helpers import LIMITS, SHIPPED

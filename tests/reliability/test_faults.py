@@ -22,11 +22,11 @@ import httpx
 import numpy as np
 import pytest
 import torch
+from benchmarks.load import wait_run
 from safetensors.torch import load as st_load
 from safetensors.torch import save as st_save
 
 import mocdqn
-from benchmarks.load import wait_run
 
 from ..sse import parse_sse
 from .helpers import ENDED, REPO, SHIPPED, TOY, client_error, run_dir

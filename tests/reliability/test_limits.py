@@ -9,8 +9,9 @@ import signal
 import time
 from pathlib import Path
 
-import mocdqn
 from benchmarks.load import wait_run
+
+import mocdqn
 from mocdqn.metrics import read_eval_csv
 
 from ..sse import parse_sse

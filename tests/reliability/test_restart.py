@@ -11,11 +11,11 @@ import json
 import shutil
 
 import httpx
+from benchmarks.load import LiveServer, wait_run
 
 import mocdqn
 from app.main import create_app
 from app.settings import Settings
-from benchmarks.load import LiveServer, wait_run
 
 from .helpers import ENDED, LIMITS, SHIPPED, TOY, client_error, run_dir
 

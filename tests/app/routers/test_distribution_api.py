@@ -1,7 +1,6 @@
 """POST /api/agents/{id}/distribution: agrees with mocdqn, and refuses bad input with 4xx naming the field."""
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
@@ -147,7 +146,7 @@ def test_bad_input_is_4xx_naming_the_field(client, client_error, body, field, wo
 
 @pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity"])
 def test_non_finite_accrued(client, client_error, literal):
-    raw = '{"state": [0, 0], "accrued": [%s, 0]}' % literal
+    raw = f'{{"state": [0, 0], "accrued": [{literal}, 0]}}'
     r = client.post("/api/agents/dst-deadlines/distribution", content=raw, headers={"content-type": "application/json"})
     client_error(r, "accrued", 422)
 

@@ -5,7 +5,6 @@ import csv
 import io
 import json
 
-
 BODY = {"state": [0, 1], "accrued": [0.0, -1.0], "t": 1, "utility": "dst-debt:debt=20,deadline=17.5"}
 
 
