@@ -88,6 +88,48 @@ class DistributionRequest(Strict):
     include_probs: bool = Field(False, description="also return the full joint distribution [K] per action")
 
 
+MAX_SWEEP_VALUES = 101
+
+
+class SweepRequest(Strict):
+    state: list[int] = Field(description="a reachable state, e.g. [0, 0]")
+    accrued: list[Finite] | None = Field(None, description="discounted return collected so far (default 0)")
+    t: int = Field(0, ge=0, description="time step, 0..horizon-1")
+    utility: UtilitySpec | None = Field(None, description="the utility whose parameter is swept (default: the learner's)")
+    learner: int | None = Field(None, ge=0, description="learner index (default: resolved from each swept utility)")
+    param: str = Field(description="a scalar parameter of the utility, e.g. 'deadline'")
+    values: list[Finite] = Field(min_length=1, max_length=MAX_SWEEP_VALUES,
+                                 description=f"the values to try, 1..{MAX_SWEEP_VALUES} finite numbers")
+
+
+class SweepPoint(BaseModel):
+    value: float
+    utility_spec: str
+    learner: int
+    answered_by: Literal["learner", "nearest-learner", "rescalarised"]
+    greedy_action: int | None
+    expected_utility: list[float | None]
+    rollout_return: list[float]
+    rollout_utility: float | None
+    rollout_final_state: list[int]
+    optimum_value: float | None
+    optimum_first_action: int | None
+    optimum_return: list[float]
+    attains: bool | None
+    caveats: list[str]
+
+
+class SweepResponse(BaseModel):
+    agent: str
+    param: str
+    state: list[int]
+    accrued: list[float]
+    t: int
+    objective_names: list[str]
+    action_names: list[str]
+    points: list[SweepPoint]
+
+
 class ActionDistribution(BaseModel):
     action: int
     name: str

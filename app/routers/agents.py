@@ -1,11 +1,20 @@
-"""Agents: list, load a checkpoint, states/layout, distribution, timeline."""
+"""Agents: list, load a checkpoint, states/layout, distribution, parameter sweep, timeline."""
 from __future__ import annotations
 
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse
 
 from ..deps import AgentDep, DistributionsDep, RegistryDep
-from ..schemas import AgentInfo, DistributionRequest, DistributionResponse, LoadRequest, StatesResponse, TimelineResponse
+from ..schemas import (
+    AgentInfo,
+    DistributionRequest,
+    DistributionResponse,
+    LoadRequest,
+    StatesResponse,
+    SweepRequest,
+    SweepResponse,
+    TimelineResponse,
+)
 from ..services import distribution, layout
 from ..services import timeline as timeline_service
 
@@ -38,6 +47,18 @@ def distribution_payload(entry, body: DistributionRequest, service) -> dict:
 def get_distribution(body: DistributionRequest, entry: AgentDep, service: DistributionsDep) -> JSONResponse:
     # JSONResponse directly: FastAPI's jsonable_encoder would walk every probability again
     return JSONResponse(distribution_payload(entry, body, service))
+
+
+@router.post("/{agent_id}/sweep", response_model=SweepResponse)
+def sweep(body: SweepRequest, entry: AgentDep, service: DistributionsDep):
+    """One utility parameter swept over values at one decision point: for each value, who answers,
+    the agent's greedy action, expected utilities and greedy rollout, and the exact oracle's optimum."""
+    q = distribution.validate(entry, body.state, body.accrued, body.t, body.utility, body.learner)
+    utilities = distribution.sweep_utilities(entry, q, body.param, body.values)
+    task = entry.agent.task
+    return {"agent": entry.id, "param": body.param, "state": list(q.state), "accrued": q.accrued.tolist(), "t": q.t,
+            "objective_names": list(task.objective_names), "action_names": list(task.action_names),
+            "points": [distribution.sweep_point(service, entry, q, u, v) for u, v in zip(utilities, body.values)]}
 
 
 @router.get("/{agent_id}/timeline", response_model=None, responses={200: {"model": TimelineResponse}})

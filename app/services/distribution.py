@@ -367,6 +367,35 @@ class DistributionService:
         }
 
 
+def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mocdqn.Utility, value: float) -> dict:
+    """One point of a parameter sweep: what the agent and the oracle do at ``q`` under ``u``."""
+    agent, task = entry.agent, entry.agent.task
+    uq = Query(q.state, q.accrued, q.t, u.to_json(), q.learner, q.pair)
+    dist = service.learned(entry, uq)
+    terminal = q.state in terminal_states(task)
+    ukey = json.dumps(dist.utility.to_json(), sort_keys=True)
+    rkey = (entry.token, dist.learner, ukey, q.state, q.acc_key, q.t)
+    roll = service.rollouts.get(rkey)
+    if roll is None:
+        with entry.lock, torch.inference_mode():
+            roll = rollout(entry, uq, dist.utility, dist.learner, service.decisions)
+        service.rollouts.put(rkey, roll)
+    opt = None if terminal else service.oracles.optimum(task, dist.utility, q.state, q.accrued, q.t)
+    optimum = optimum_json(opt, uq, dist.utility, task)
+    value_opt, value_roll = optimum["value"], roll["utility"]
+    attains = None if value_opt is None or value_roll is None else \
+        abs(value_opt - value_roll) <= 1e-6 * max(1.0, abs(value_opt))
+    return {
+        "value": float(value), "utility_spec": dist.utility.spec, "learner": dist.learner,
+        "answered_by": dist.answered_by, "greedy_action": None if terminal else int(dist.greedy_action),
+        "expected_utility": [_finite(x) if legal else None for x, legal in zip(dist.expected_utility, dist.legal)],
+        "rollout_return": roll["return"], "rollout_utility": value_roll, "rollout_final_state": roll["final_state"],
+        "optimum_value": value_opt, "optimum_first_action": optimum["first_action"],
+        "optimum_return": list(optimum["final_return"]), "attains": attains,
+        "caveats": support_caveats(task, agent.support, dist.utility, q),
+    }
+
+
 def support_caveats(task: mocdqn.Task, support, utility: mocdqn.Utility, q: Query) -> list[str]:
     """Threshold parameters of ``utility`` that the agent's support cannot resolve at (accrued, t).
 
@@ -377,6 +406,28 @@ def support_caveats(task: mocdqn.Task, support, utility: mocdqn.Utility, q: Quer
     lo = q.accrued + scale * np.asarray(support.v_min, dtype=np.float64)
     hi = q.accrued + scale * np.asarray(support.v_max, dtype=np.float64)
     return utility.support_caveats(lo.tolist(), hi.tolist(), list(task.objective_names))
+
+
+def sweep_utilities(entry: AgentEntry, q: Query, param: str, values) -> list[mocdqn.Utility]:
+    """The utility of ``q`` (or, without one, the learner's) with ``param`` set to each value.
+
+    Only scalar parameters can be swept (every value is validated as the utility would be);
+    refusals name ``param`` or ``values[i]`` and list what is allowed.
+    """
+    agent = entry.agent
+    _, base, _ = agent.resolve(q.utility, q.learner)
+    scalars = [row["name"] for row in base.schema() if row["kind"] == "scalar"]
+    if param not in scalars:
+        allowed = ", ".join(scalars) if scalars else "none: it has no scalar parameter"
+        raise ApiError(422, "param", f"param: {param!r} is not a scalar parameter of {base.name}; "
+                                     f"allowed: {allowed}")
+    out = []
+    for i, value in enumerate(values):
+        try:
+            out.append(base.with_params(**{param: float(value)}))
+        except UtilityError as e:
+            raise ApiError(422, f"values[{i}]", f"values[{i}]: {e}") from None
+    return out
 
 
 def _finite(x) -> float | None:

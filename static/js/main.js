@@ -3,7 +3,7 @@
 import * as api from "./api.js";
 import * as plots from "./plots.js";
 import { EnvView, pathFromSteps, stateKey, successor } from "./envview.js";
-import { UtilityForm } from "./utilform.js";
+import { UtilityForm, thresholdSpan } from "./utilform.js";
 import { normaliseUtility, parseCompact, toCompact, viewFromQuery, writeViewToUrl } from "./state.js";
 import { downloadBlob, downloadPlot, safeName } from "./download.js";
 
@@ -26,6 +26,7 @@ const app = {
   seq: 0,
   timer: null,
   run: null, // {id, evaluations, close}
+  sweep: null, // {sweep (POST /sweep response), key (sweepKey when it ran), param}
 };
 
 // ---------------------------------------------------------------- messages
@@ -226,6 +227,114 @@ function renderUtility() {
   const u = app.view.utility || app.agent.utility;
   app.utilityForm.render(u, app.agent.objectives, utilityPresets(), app.agent.support);
   $("utility-spec").value = toCompact(u);
+  renderSweepControls();
+}
+
+// ---------------------------------------------------------------- parameter sweep
+
+/** The scalar parameters of the shown utility, with the range a sweep over each starts from. */
+function sweepParams() {
+  const u = app.view.utility || app.agent.utility;
+  const schema = app.utilities.find((x) => x.name === u.name)?.params || [];
+  const rows = schema.filter((row) => row.kind === "scalar").map((row) => {
+    const value = u.params?.[row.name] ?? row.default ?? 0;
+    const span = thresholdSpan(row.threshold, app.agent.support) || row.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+    return { name: row.name, value, span };
+  });
+  if (u.name === "expr") {
+    for (const [name, value] of Object.entries(u.params || {})) {
+      if (name !== "expr" && typeof value === "number") rows.push({ name, value, span: [Math.min(0, value), Math.max(1, 2 * Math.abs(value))] });
+    }
+  }
+  return rows;
+}
+
+function renderSweepControls() {
+  const select = $("sweep-param");
+  const previous = select.value;
+  const rows = sweepParams();
+  select.replaceChildren(...rows.map((row) => option(row.name, row.name, row.name === previous)));
+  $("sweep-run").disabled = rows.length === 0;
+  if (!rows.length) $("sweep-summary").textContent = "This utility has no scalar parameter to sweep.";
+  const row = rows.find((r) => r.name === select.value);
+  if (row && (select.dataset.param !== row.name || select.dataset.agent !== app.agent.id)) {
+    [$("sweep-from").value, $("sweep-to").value] = row.span;
+    select.dataset.param = row.name;
+    select.dataset.agent = app.agent.id;
+  }
+}
+
+/** What a sweep depends on besides the swept parameter: when it changes, the plot is stale. */
+function sweepKey(param) {
+  const u = app.view.utility || app.agent.utility;
+  const others = { ...(u.params || {}) };
+  delete others[param];
+  return JSON.stringify([app.agent.id, app.view.state, app.view.accrued, app.view.t, app.view.learner, u.name, others]);
+}
+
+function sweepValues() {
+  const lo = Number($("sweep-from").value);
+  const hi = Number($("sweep-to").value);
+  const n = Math.round(Number($("sweep-n").value));
+  if (![lo, hi].every(Number.isFinite) || !(n >= 2 && n <= 101)) return null;
+  // rounded to 12 significant digits: 0.1 steps read back as 0.1, not 0.30000000000000004
+  return Array.from({ length: n }, (_, i) => Number((lo + ((hi - lo) * i) / (n - 1)).toPrecision(12)));
+}
+
+async function runSweep(event) {
+  event?.preventDefault();
+  const param = $("sweep-param").value;
+  const values = sweepValues();
+  if (!param || !values) {
+    showMessage("sweep: give a parameter, finite from/to and 2..101 values", "error", "sweep");
+    return;
+  }
+  const state = currentState();
+  const body = { state: state.state, accrued: app.view.accrued, t: app.view.t ?? 0, utility: app.view.utility,
+    learner: app.view.learner ?? null, param, values };
+  const key = sweepKey(param);
+  $("sweep-run").disabled = true;
+  try {
+    const sweep = await api.postSweep(app.agent.id, body);
+    clearMessage("sweep");
+    app.sweep = { sweep, key, param };
+    renderSweep();
+  } catch (error) {
+    showError(error, "sweep", "sweep");
+  } finally {
+    $("sweep-run").disabled = false;
+  }
+}
+
+function renderSweep() {
+  if (!app.sweep) return;
+  const { sweep, param } = app.sweep;
+  const u = app.view.utility || app.agent.utility;
+  const current = u.params?.[param];
+  react("sweep-plot", plots.sweepFigure(sweep, app.view.pair, typeof current === "number" ? current : null));
+  const plot = $("sweep-plot");
+  plot.dataset.points = String(sweep.points.length);
+  plot.dataset.param = param;
+  const hits = sweep.points.filter((p) => p.attains).length;
+  const switches = [];
+  sweep.points.forEach((p, i) => {
+    const before = sweep.points[i - 1];
+    if (before && JSON.stringify(before.rollout_return) !== JSON.stringify(p.rollout_return)) switches.push(`${before.value}..${p.value}`);
+  });
+  const stale = app.sweep.key !== sweepKey(param);
+  const flagged = sweep.points.filter((p) => p.caveats.length).length;
+  $("sweep-summary").textContent =
+    `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy rollout attains the exact optimum at ${hits} of ` +
+    `${sweep.points.length} values of ${param}; its return changes between ${switches.length ? switches.join(", ") : "no two neighbouring values"}` +
+    `${flagged ? `; ${flagged} value(s) lie outside what the agent's support represents` : ""}.`;
+  $("sweep-summary").dataset.stale = String(stale);
+  $("sweep-csv").disabled = false;
+}
+
+function exportSweepCsv() {
+  if (!app.sweep) return;
+  const name = safeName(`${app.agent.id}-${app.view.state}-sweep-${app.sweep.param}`);
+  downloadBlob(new Blob([plots.sweepCsv(app.sweep.sweep)], { type: "text/csv" }), `${name}.csv`);
 }
 
 async function selectAgent(id, { keepView = false } = {}) {
@@ -236,6 +345,11 @@ async function selectAgent(id, { keepView = false } = {}) {
   }
   app.agent = agent;
   app.timeline = null;
+  if (app.sweep) {
+    app.sweep = null;   // it answered for another agent
+    Plotly.purge($("sweep-plot"));
+    $("sweep-csv").disabled = true;
+  }
   if (!keepView) {
     app.view = { ...app.view, agent: id, learner: null, state: null, accrued: null, t: null, pair: [0, 1], utility: null, action: null, compare: null };
   }
@@ -345,6 +459,7 @@ async function fetchAndRender() {
   document.querySelector(".content").classList.toggle("comparing", Boolean(app.view.compare && compare));
   renderDistribution();
   renderCompare();
+  renderSweep();
   update3d();
   app.observe3d?.();
   if (!app.pending) {
@@ -852,6 +967,7 @@ function wire() {
     onChange: (u) => {
       app.view.utility = u;
       $("utility-spec").value = toCompact(u);
+      renderSweepControls();
       scheduleRefresh();
     },
   });
@@ -909,6 +1025,9 @@ function wire() {
     }
     refresh();
   });
+  $("sweep-form").addEventListener("submit", runSweep);
+  $("sweep-param").addEventListener("change", renderSweepControls);
+  $("sweep-csv").addEventListener("click", exportSweepCsv);
   $("export-csv").addEventListener("click", () => exportData("csv"));
   $("export-json").addEventListener("click", () => exportData("json"));
   $("composite-png").addEventListener("click", () => exportComposite("png"));

@@ -471,3 +471,69 @@ export function projectionsFigure(dist, a) {
   });
   return { data, layout };
 }
+
+/**
+ * A utility parameter swept at one decision point (POST /sweep): the greedy rollout's utility and the
+ * exact optimum per value, then, per shown objective, the return each ends with. A cross marks a value
+ * at which the greedy rollout misses the optimum; the dashed line is the parameter's current value.
+ */
+export function sweepFigure(sweep, pair, current) {
+  const xs = sweep.points.map((p) => p.value);
+  const greedy = "#2563eb";
+  const optimum = "#ea580c";
+  const objectives = [...new Set(pair)];
+  const rows = 1 + objectives.length;
+  const missed = sweep.points.filter((p) => p.attains === false);
+  const data = [
+    { type: "scatter", mode: "lines+markers", name: "greedy rollout", x: xs, y: sweep.points.map((p) => p.rollout_utility),
+      line: { color: greedy, width: 2 }, marker: { size: 6 }, xaxis: "x", yaxis: "y",
+      customdata: sweep.points.map((p) => [p.learner, p.answered_by, sweep.action_names[p.greedy_action] ?? "–"]),
+      hovertemplate: "%{x}: u = %{y:.4g}<br>learner #%{customdata[0]} (%{customdata[1]}), first %{customdata[2]}<extra></extra>" },
+    { type: "scatter", mode: "lines", name: "exact optimum", x: xs, y: sweep.points.map((p) => p.optimum_value),
+      line: { color: optimum, width: 2, dash: "dash" }, xaxis: "x", yaxis: "y" },
+    { type: "scatter", mode: "markers", name: "misses the optimum", x: missed.map((p) => p.value), y: missed.map((p) => p.rollout_utility),
+      marker: { symbol: "x", size: 11, color: "#d62728" }, xaxis: "x", yaxis: "y" },
+  ];
+  objectives.forEach((k, r) => {
+    const axis = r + 2;
+    data.push(
+      { type: "scatter", mode: "lines+markers", name: `greedy: ${sweep.objective_names[k]}`, showlegend: false, x: xs,
+        y: sweep.points.map((p) => p.rollout_return[k]), line: { color: greedy, width: 2, shape: "hv" }, marker: { size: 5 },
+        xaxis: `x${axis}`, yaxis: `y${axis}` },
+      { type: "scatter", mode: "lines", name: `optimum: ${sweep.objective_names[k]}`, showlegend: false, x: xs,
+        y: sweep.points.map((p) => p.optimum_return[k]), line: { color: optimum, width: 2, dash: "dash", shape: "hv" },
+        xaxis: `x${axis}`, yaxis: `y${axis}` },
+    );
+  });
+  const gap = 0.08;
+  const height = (1 - gap * (rows - 1)) / rows;
+  const layout = baseLayout({
+    title: { text: `Sweeping ${sweep.param} at state (${sweep.state.join(", ")}), t = ${sweep.t}`, x: 0.02, font: { size: 14 } },
+    height: 200 + 170 * rows,
+    legend: { orientation: "h", y: 1.06, x: 1, xanchor: "right" },
+    shapes: current === undefined || current === null ? [] : [{ type: "line", xref: "x", x0: current, x1: current, yref: "paper", y0: 0, y1: 1,
+      line: { color: "#9aa1ad", dash: "dot" } }],
+  });
+  for (let r = 0; r < rows; r++) {
+    const suffix = r === 0 ? "" : String(r + 1);
+    const top = 1 - r * (height + gap);
+    layout[`xaxis${suffix}`] = { anchor: `y${suffix}`, matches: r === 0 ? undefined : "x", zeroline: false,
+      title: { text: r === rows - 1 ? sweep.param : "" } };
+    layout[`yaxis${suffix}`] = { domain: [top - height, top], anchor: `x${suffix}`, zeroline: false,
+      title: { text: r === 0 ? "utility" : `return on ${sweep.objective_names[objectives[r - 1]]}` } };
+  }
+  return { data, layout };
+}
+
+/** The sweep as CSV: one row per value (who answered, the greedy action, both utilities, both returns). */
+export function sweepCsv(sweep) {
+  const names = sweep.objective_names;
+  const header = ["value", "utility", "learner", "answered_by", "greedy_action", "rollout_utility", "optimum_value",
+    "optimum_first_action", "attains", ...names.map((n) => `rollout_${n}`), ...names.map((n) => `optimum_${n}`), "caveats"];
+  const quote = (x) => (/[",\n]/.test(String(x)) ? `"${String(x).replaceAll('"', '""')}"` : String(x));
+  const rows = sweep.points.map((p) => [p.value, p.utility_spec, p.learner, p.answered_by,
+    sweep.action_names[p.greedy_action] ?? "", p.rollout_utility ?? "", p.optimum_value ?? "",
+    sweep.action_names[p.optimum_first_action] ?? "", p.attains ?? "", ...p.rollout_return, ...p.optimum_return,
+    p.caveats.join(" | ")]);
+  return [header, ...rows].map((row) => row.map(quote).join(",")).join("\n") + "\n";
+}

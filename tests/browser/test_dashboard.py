@@ -449,3 +449,56 @@ def test_threshold_sliders_follow_the_support_and_values_beyond_it_are_flagged(p
     assert page.locator("#caveats").is_visible()
     assert page.locator("#caveats li").all_inner_texts() == api["caveats"]
     assert_no_console_errors(page)
+
+
+def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_server, artifacts_dir):
+    """Sweeping the deadline: one point per value, the greedy and optimum lines as the API gives
+    them, the summary's count of values that attain the optimum, PNG/SVG/CSV exports, and the
+    plot marked stale when the view moves on."""
+    token = open_dashboard(page, live_server)
+    view = shown_view(page)
+    page.select_option("#sweep-param", "deadline")
+    info = agent_info(live_server)
+    lo, hi = -info["support"]["v_max"][1], -info["support"]["v_min"][1]
+    assert float(page.input_value("#sweep-from")) == pytest.approx(lo)
+    assert float(page.input_value("#sweep-to")) == pytest.approx(hi)
+    page.fill("#sweep-from", "12")
+    page.fill("#sweep-to", "22")
+    page.fill("#sweep-n", "11")
+    page.click("#sweep-run")
+    page.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '11'")
+
+    values = [float(v) for v in range(12, 23)]
+    api = live_server.api(f"/api/agents/{live_server.dst_agent}/sweep", {
+        "state": [int(x) for x in view["state"].split(",")], "accrued": [float(x) for x in view["accrued"].split(",")],
+        "t": int(view["t"]), "utility": view["utility"], "learner": None, "param": "deadline", "values": values})
+    traces = page.evaluate("() => document.getElementById('sweep-plot').data.map(d => ({name: d.name, x: d.x, y: d.y}))")
+    by_name = {t["name"]: t for t in traces}
+    assert by_name["greedy rollout"]["x"] == values
+    assert by_name["greedy rollout"]["y"] == pytest.approx([p["rollout_utility"] for p in api["points"]])
+    assert by_name["exact optimum"]["y"] == pytest.approx([p["optimum_value"] for p in api["points"]])
+    missed = [p["value"] for p in api["points"] if p["attains"] is False]
+    assert by_name["misses the optimum"]["x"] == missed
+    hits = sum(bool(p["attains"]) for p in api["points"])
+    assert f"attains the exact optimum at {hits} of 11 values of deadline" in page.inner_text("#sweep-summary")
+    page.wait_for_timeout(300)
+    page.locator("#sweep-card").screenshot(path=str(artifacts_dir / "sweep.png"))
+
+    with page.expect_download() as download:
+        page.click("#sweep-csv")
+    rows = Path(download.value.path()).read_text().splitlines()
+    assert rows[0].startswith("value,utility,learner,answered_by,greedy_action,rollout_utility,optimum_value")
+    assert len(rows) == 12 and [float(r.split(",")[0]) for r in rows[1:]] == values
+    for fmt in ("png", "svg"):
+        with page.expect_download() as download:
+            page.click(f'#sweep-card button[data-export="{fmt}"]')
+        data = Path(download.value.path()).read_bytes()
+        assert data.startswith(PNG_SIGNATURE) if fmt == "png" else b"deadline" in data
+
+    # another state: the sweep no longer describes the view
+    states = live_server.api(f"/api/agents/{live_server.dst_agent}/states")
+    other = next(s for s in states["states"] if s["id"] != view["state"] and not s["terminal"])
+    page.click(f'#env-view .state[data-state="{other["id"]}"]')
+    wait_update(page, token)
+    assert page.get_attribute("#sweep-summary", "data-stale") == "true"
+    assert_no_console_errors(page)

@@ -75,3 +75,17 @@ def test_shipped_dst_agent_moves_to_the_oracle_treasure_when_the_deadline_moves(
         reached[deadline] = round(body["rollout"]["return"][0], 4)
         assert reached[deadline] == round(body["optimum"]["final_return"][0], 4)
     assert reached == {19: 23.7, 17: 22.4}
+
+
+def test_shipped_dst_agent_sweep_over_its_deadlines_attains_the_optimum_at_each(shipped_client):
+    """The sweep over the family's own deadlines: at each the learner trained for it answers and
+    its greedy rollout ends on the oracle's treasure (20.3, 22.4, 22.4, 22.4, 23.7)."""
+    if not (REPO / "agents" / "dst-deadlines" / "config.json").is_file():
+        pytest.skip("agents/dst-deadlines is not there (yet)")
+    sweep = shipped_client.post("/api/agents/dst-deadlines/sweep", json={
+        "state": [0, 0], "utility": "dst-debt:debt=20,deadline=19", "param": "deadline", "values": [15, 16, 17, 18, 19]}).json()
+    assert [p["answered_by"] for p in sweep["points"]] == ["learner"] * 5
+    assert [p["learner"] for p in sweep["points"]] == [0, 1, 2, 3, 4]
+    assert all(p["attains"] for p in sweep["points"]), sweep["points"]
+    assert [round(p["rollout_return"][0], 4) for p in sweep["points"]] == [20.3, 22.4, 22.4, 22.4, 23.7]
+    assert all(p["caveats"] == [] for p in sweep["points"])
