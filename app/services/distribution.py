@@ -302,6 +302,36 @@ class DistributionService:
         with entry.lock, torch.inference_mode():
             return agent.return_distribution(obs, q.accrued, q.t, utility=q.utility, learner=q.learner)
 
+    def greedy_rollout(self, entry: AgentEntry, q: Query, u: mocdqn.Utility, idx: int, *, cached: bool = True,
+                       prefetch: bool = False) -> dict:
+        """Learner ``idx``'s greedy rollout from ``q`` under ``u``, memoised (see `rollout`).
+
+        With ``prefetch``, the second state asked about under one (agent, learner, utility) walks
+        the rollouts of every listed state at once and solves the oracle from the start.
+        """
+        task = entry.agent.task
+        ukey = json.dumps(u.to_json(), sort_keys=True)
+        rkey = (entry.token, idx, ukey, q.state, q.acc_key, q.t)
+        roll = self.rollouts.get(rkey) if cached else None
+        pkey = (entry.token, idx, ukey)
+        if roll is None and cached and prefetch and self.prefetched.get(pkey) is None and self._second_state(pkey, rkey):
+            # a second state under this (agent, learner, utility): the user is browsing states, not
+            # dragging a slider (every drag step is a new utility, seen once: it walks only its own
+            # rollout). Walk from every listed state at once
+            starts = [(tuple(r["state"]), r["accrued"], r["t"]) for r in states_listing(entry)["states"]
+                      if not r["terminal"]] + [(q.state, q.accrued, q.t)]
+            with entry.lock:
+                prefetch_decisions(entry, u, idx, starts, self.decisions)
+            # and solve the oracle from the start: its memo then holds every (state, accrued, t) that
+            # the listing reaches from the start, so later first visits only trace an optimum
+            self.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
+            self.prefetched.put(pkey, True)
+        if roll is None:
+            with entry.lock, torch.inference_mode():
+                roll = rollout(entry, q, u, idx, self.decisions if cached else None)
+            self.rollouts.put(rkey, roll)
+        return roll
+
     def compute(self, entry: AgentEntry, q: Query, *, cached: bool = True) -> dict:
         cached = cached and self.caching
         agent = entry.agent
@@ -328,26 +358,7 @@ class DistributionService:
                 row["probs"] = np.round(dist.probs[a], PROB_DECIMALS).tolist()
             actions.append(row)
         terminal = q.state in terminal_states(task)
-        ukey = json.dumps(u.to_json(), sort_keys=True)
-        rkey = (entry.token, idx, ukey, q.state, q.acc_key, q.t)
-        roll = self.rollouts.get(rkey) if cached else None
-        pkey = (entry.token, idx, ukey)
-        if roll is None and cached and self.prefetched.get(pkey) is None and self._second_state(pkey, rkey):
-            # a second state under this (agent, learner, utility): the user is browsing states, not
-            # dragging a slider (every drag step is a new utility, seen once: it walks only its own
-            # rollout). Walk from every listed state at once
-            starts = [(tuple(r["state"]), r["accrued"], r["t"]) for r in states_listing(entry)["states"]
-                      if not r["terminal"]] + [(q.state, q.accrued, q.t)]
-            with entry.lock:
-                prefetch_decisions(entry, u, idx, starts, self.decisions)
-            # and solve the oracle from the start: its memo then holds every (state, accrued, t) that
-            # the listing reaches from the start, so later first visits only trace an optimum
-            self.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
-            self.prefetched.put(pkey, True)
-        if roll is None:
-            with entry.lock, torch.inference_mode():
-                roll = rollout(entry, q, u, idx, self.decisions if cached else None)
-            self.rollouts.put(rkey, roll)
+        roll = self.greedy_rollout(entry, q, u, idx, cached=cached, prefetch=True)
         if terminal:
             opt = None
         elif cached:
@@ -373,13 +384,7 @@ def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mo
     uq = Query(q.state, q.accrued, q.t, u.to_json(), q.learner, q.pair)
     dist = service.learned(entry, uq)
     terminal = q.state in terminal_states(task)
-    ukey = json.dumps(dist.utility.to_json(), sort_keys=True)
-    rkey = (entry.token, dist.learner, ukey, q.state, q.acc_key, q.t)
-    roll = service.rollouts.get(rkey)
-    if roll is None:
-        with entry.lock, torch.inference_mode():
-            roll = rollout(entry, uq, dist.utility, dist.learner, service.decisions)
-        service.rollouts.put(rkey, roll)
+    roll = service.greedy_rollout(entry, uq, dist.utility, dist.learner)
     opt = None if terminal else service.oracles.optimum(task, dist.utility, q.state, q.accrued, q.t)
     optimum = optimum_json(opt, uq, dist.utility, task)
     value_opt, value_roll = optimum["value"], roll["utility"]
