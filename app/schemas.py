@@ -89,6 +89,7 @@ class DistributionRequest(Strict):
 
 
 MAX_SWEEP_VALUES = 101
+MAX_SWEEP_POINTS = 441      # a 21 x 21 map
 
 
 class SweepRequest(Strict):
@@ -100,10 +101,14 @@ class SweepRequest(Strict):
     param: str = Field(description="a scalar parameter of the utility, e.g. 'deadline'")
     values: list[Finite] = Field(min_length=1, max_length=MAX_SWEEP_VALUES,
                                  description=f"the values to try, 1..{MAX_SWEEP_VALUES} finite numbers")
+    param2: str | None = Field(None, description="a second scalar parameter: the sweep becomes a map over both")
+    values2: list[Finite] | None = Field(None, min_length=1, max_length=MAX_SWEEP_VALUES,
+                                         description=f"values of param2; len(values) * len(values2) <= {MAX_SWEEP_POINTS}")
 
 
 class SweepPoint(BaseModel):
     value: float
+    value2: float | None = None
     utility_spec: str
     learner: int
     answered_by: Literal["learner", "nearest-learner", "rescalarised"]
@@ -122,6 +127,9 @@ class SweepPoint(BaseModel):
 class SweepResponse(BaseModel):
     agent: str
     param: str
+    param2: str | None = None
+    values: list[float]
+    values2: list[float] | None = None
     state: list[int]
     accrued: list[float]
     t: int

@@ -51,14 +51,16 @@ def get_distribution(body: DistributionRequest, entry: AgentDep, service: Distri
 
 @router.post("/{agent_id}/sweep", response_model=SweepResponse)
 def sweep(body: SweepRequest, entry: AgentDep, service: DistributionsDep):
-    """One utility parameter swept over values at one decision point: for each value, who answers,
-    the agent's greedy action, expected utilities and greedy rollout, and the exact oracle's optimum."""
+    """One utility parameter swept over values at one decision point (or two, over every pair: a
+    map): for each, who answers, the agent's greedy action, expected utilities and greedy rollout,
+    and the exact oracle's optimum."""
     q = distribution.validate(entry, body.state, body.accrued, body.t, body.utility, body.learner)
-    utilities = distribution.sweep_utilities(entry, q, body.param, body.values)
+    grid = distribution.sweep_utilities(entry, q, body.param, body.values, body.param2, body.values2)
     task = entry.agent.task
-    return {"agent": entry.id, "param": body.param, "state": list(q.state), "accrued": q.accrued.tolist(), "t": q.t,
+    return {"agent": entry.id, "param": body.param, "param2": body.param2, "values": body.values, "values2": body.values2,
+            "state": list(q.state), "accrued": q.accrued.tolist(), "t": q.t,
             "objective_names": list(task.objective_names), "action_names": list(task.action_names),
-            "points": [distribution.sweep_point(service, entry, q, u, v) for u, v in zip(utilities, body.values)]}
+            "points": [distribution.sweep_point(service, entry, q, u, v, w) for u, v, w in grid]}
 
 
 @router.get("/{agent_id}/timeline", response_model=None, responses={200: {"model": TimelineResponse}})

@@ -378,7 +378,8 @@ class DistributionService:
         }
 
 
-def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mocdqn.Utility, value: float) -> dict:
+def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mocdqn.Utility, value: float,
+                value2: float | None = None) -> dict:
     """One point of a parameter sweep: what the agent and the oracle do at ``q`` under ``u``."""
     agent, task = entry.agent, entry.agent.task
     uq = Query(q.state, q.accrued, q.t, u.to_json(), q.learner, q.pair)
@@ -391,7 +392,7 @@ def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mo
     attains = None if value_opt is None or value_roll is None else \
         abs(value_opt - value_roll) <= 1e-6 * max(1.0, abs(value_opt))
     return {
-        "value": float(value), "utility_spec": dist.utility.spec, "learner": dist.learner,
+        "value": float(value), "value2": value2, "utility_spec": dist.utility.spec, "learner": dist.learner,
         "answered_by": dist.answered_by, "greedy_action": None if terminal else int(dist.greedy_action),
         "expected_utility": [_finite(x) if legal else None for x, legal in zip(dist.expected_utility, dist.legal)],
         "rollout_return": roll["return"], "rollout_utility": value_roll, "rollout_final_state": roll["final_state"],
@@ -413,26 +414,42 @@ def support_caveats(task: mocdqn.Task, support, utility: mocdqn.Utility, q: Quer
     return utility.support_caveats(lo.tolist(), hi.tolist(), list(task.objective_names))
 
 
-def sweep_utilities(entry: AgentEntry, q: Query, param: str, values) -> list[mocdqn.Utility]:
-    """The utility of ``q`` (or, without one, the learner's) with ``param`` set to each value.
+def sweep_utilities(entry: AgentEntry, q: Query, param: str, values, param2: str | None = None,
+                    values2=None) -> list[tuple[mocdqn.Utility, float, float | None]]:
+    """The utility of ``q`` (or, without one, the learner's) with ``param`` set to each value, or
+    with ``param`` and ``param2`` set to each pair (``param2`` varying slowest: row by row of a map).
 
     Only scalar parameters can be swept (every value is validated as the utility would be);
-    refusals name ``param`` or ``values[i]`` and list what is allowed.
+    refusals name ``param``, ``param2``, ``values[i]`` or ``values2[j]`` and say what is allowed.
     """
+    from ..schemas import MAX_SWEEP_POINTS
+
     agent = entry.agent
     _, base, _ = agent.resolve(q.utility, q.learner)
     scalars = [row["name"] for row in base.schema() if row["kind"] == "scalar"]
-    if param not in scalars:
-        allowed = ", ".join(scalars) if scalars else "none: it has no scalar parameter"
-        raise ApiError(422, "param", f"param: {param!r} is not a scalar parameter of {base.name}; "
-                                     f"allowed: {allowed}")
-    out = []
-    for i, value in enumerate(values):
-        try:
-            out.append(base.with_params(**{param: float(value)}))
-        except UtilityError as e:
-            raise ApiError(422, f"values[{i}]", f"values[{i}]: {e}") from None
-    return out
+    allowed = ", ".join(scalars) if scalars else "none: it has no scalar parameter"
+    for field, name in (("param", param), ("param2", param2)):
+        if name is not None and name not in scalars:
+            raise ApiError(422, field, f"{field}: {name!r} is not a scalar parameter of {base.name}; allowed: {allowed}")
+    if param2 is not None and param2 == param:
+        raise ApiError(422, "param2", f"param2: must differ from param ({param!r})")
+    if param2 is not None and values2 is None:
+        raise ApiError(422, "values2", f"values2: a map over {param2!r} needs its values")
+    if param2 is None and values2 is not None:
+        raise ApiError(422, "param2", "param2: values2 was given without param2 (a map needs both)")
+    if param2 is not None:
+        if len(values) * len(values2) > MAX_SWEEP_POINTS:
+            raise ApiError(422, "values2", f"values2: a map of {len(values)} x {len(values2)} = "
+                                           f"{len(values) * len(values2)} points is more than {MAX_SWEEP_POINTS}")
+    for field, name, vals in (("values", param, values), ("values2", param2, values2 or [])):
+        for i, value in enumerate(vals):
+            try:
+                base.with_params(**{name: float(value)})
+            except UtilityError as e:
+                raise ApiError(422, f"{field}[{i}]", f"{field}[{i}]: {e}") from None
+    if param2 is None:
+        return [(base.with_params(**{param: float(v)}), float(v), None) for v in values]
+    return [(base.with_params(**{param: float(v), param2: float(w)}), float(v), float(w)) for w in values2 for v in values]
 
 
 def _finite(x) -> float | None:

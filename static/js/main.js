@@ -250,32 +250,41 @@ function sweepParams() {
 }
 
 function renderSweepControls() {
+  const rows = sweepParams();
   const select = $("sweep-param");
   const previous = select.value;
-  const rows = sweepParams();
   select.replaceChildren(...rows.map((row) => option(row.name, row.name, row.name === previous)));
+  const select2 = $("sweep-param2");
+  const previous2 = select2.value;
+  select2.replaceChildren(option("", "none"), ...rows.filter((row) => row.name !== select.value)
+    .map((row) => option(row.name, row.name, row.name === previous2)));
+  $("sweep-form").classList.toggle("map", Boolean(select2.value));
   $("sweep-run").disabled = rows.length === 0;
   if (!rows.length) $("sweep-summary").textContent = "This utility has no scalar parameter to sweep.";
-  const row = rows.find((r) => r.name === select.value);
-  if (row && (select.dataset.param !== row.name || select.dataset.agent !== app.agent.id)) {
-    [$("sweep-from").value, $("sweep-to").value] = row.span;
-    select.dataset.param = row.name;
-    select.dataset.agent = app.agent.id;
+  // a parameter newly chosen (or a new agent) starts from its slider's range
+  for (const [sel, from, to] of [[select, "sweep-from", "sweep-to"], [select2, "sweep-from2", "sweep-to2"]]) {
+    const row = rows.find((r) => r.name === sel.value);
+    if (row && (sel.dataset.param !== row.name || sel.dataset.agent !== app.agent.id)) {
+      [$(from).value, $(to).value] = row.span;
+      sel.dataset.param = row.name;
+      sel.dataset.agent = app.agent.id;
+    }
   }
 }
 
-/** What a sweep depends on besides the swept parameter: when it changes, the plot is stale. */
-function sweepKey(param) {
+/** What a sweep depends on besides the swept parameters: when it changes, the plot is stale. */
+function sweepKey(param, param2 = null) {
   const u = app.view.utility || app.agent.utility;
   const others = { ...(u.params || {}) };
   delete others[param];
+  if (param2) delete others[param2];
   return JSON.stringify([app.agent.id, app.view.state, app.view.accrued, app.view.t, app.view.learner, u.name, others]);
 }
 
-function sweepValues() {
-  const lo = Number($("sweep-from").value);
-  const hi = Number($("sweep-to").value);
-  const n = Math.round(Number($("sweep-n").value));
+function sweepValues(suffix = "") {
+  const lo = Number($(`sweep-from${suffix}`).value);
+  const hi = Number($(`sweep-to${suffix}`).value);
+  const n = Math.round(Number($(`sweep-n${suffix}`).value));
   if (![lo, hi].every(Number.isFinite) || !(n >= 2 && n <= 101)) return null;
   // rounded to 12 significant digits: 0.1 steps read back as 0.1, not 0.30000000000000004
   return Array.from({ length: n }, (_, i) => Number((lo + ((hi - lo) * i) / (n - 1)).toPrecision(12)));
@@ -284,20 +293,22 @@ function sweepValues() {
 async function runSweep(event) {
   event?.preventDefault();
   const param = $("sweep-param").value;
+  const param2 = $("sweep-param2").value || null;
   const values = sweepValues();
-  if (!param || !values) {
-    showMessage("sweep: give a parameter, finite from/to and 2..101 values", "error", "sweep");
+  const values2 = param2 ? sweepValues("2") : null;
+  if (!param || !values || (param2 && !values2)) {
+    showMessage("sweep: give a parameter, finite from/to and 2..101 values (for each parameter of a map)", "error", "sweep");
     return;
   }
   const state = currentState();
   const body = { state: state.state, accrued: app.view.accrued, t: app.view.t ?? 0, utility: app.view.utility,
-    learner: app.view.learner ?? null, param, values };
-  const key = sweepKey(param);
+    learner: app.view.learner ?? null, param, values, ...(param2 ? { param2, values2 } : {}) };
+  const key = sweepKey(param, param2);
   $("sweep-run").disabled = true;
   try {
     const sweep = await api.postSweep(app.agent.id, body);
     clearMessage("sweep");
-    app.sweep = { sweep, key, param };
+    app.sweep = { sweep, key, param, param2 };
     renderSweep();
   } catch (error) {
     showError(error, "sweep", "sweep");
@@ -308,32 +319,43 @@ async function runSweep(event) {
 
 function renderSweep() {
   if (!app.sweep) return;
-  const { sweep, param } = app.sweep;
+  const { sweep, param, param2 } = app.sweep;
   const u = app.view.utility || app.agent.utility;
   const current = u.params?.[param];
-  react("sweep-plot", plots.sweepFigure(sweep, app.view.pair, typeof current === "number" ? current : null));
+  const current2 = param2 ? u.params?.[param2] : null;
+  const number = (x) => (typeof x === "number" ? x : null);
+  react("sweep-plot", param2
+    ? plots.sweepMapFigure(sweep, app.view.pair, [number(current), number(current2)])
+    : plots.sweepFigure(sweep, app.view.pair, number(current)));
   const plot = $("sweep-plot");
   plot.dataset.points = String(sweep.points.length);
-  plot.dataset.param = param;
+  plot.dataset.param = param2 ? `${param},${param2}` : param;
   const hits = sweep.points.filter((p) => p.attains).length;
+  const stale = app.sweep.key !== sweepKey(param, param2);
+  const flagged = sweep.points.filter((p) => p.caveats.length).length;
+  const outside = flagged ? `; ${flagged} point(s) lie outside what the agent's support represents` : "";
+  $("sweep-summary").dataset.stale = String(stale);
+  $("sweep-csv").disabled = false;
+  if (param2) {
+    $("sweep-summary").textContent = `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy rollout attains ` +
+      `the exact optimum at ${hits} of ${sweep.points.length} points of (${param}, ${param2})${outside}.`;
+    return;
+  }
   const switches = [];
   sweep.points.forEach((p, i) => {
     const before = sweep.points[i - 1];
     if (before && JSON.stringify(before.rollout_return) !== JSON.stringify(p.rollout_return)) switches.push(`${before.value}..${p.value}`);
   });
-  const stale = app.sweep.key !== sweepKey(param);
-  const flagged = sweep.points.filter((p) => p.caveats.length).length;
   $("sweep-summary").textContent =
     `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy rollout attains the exact optimum at ${hits} of ` +
     `${sweep.points.length} values of ${param}; its return changes between ${switches.length ? switches.join(", ") : "no two neighbouring values"}` +
-    `${flagged ? `; ${flagged} value(s) lie outside what the agent's support represents` : ""}.`;
-  $("sweep-summary").dataset.stale = String(stale);
-  $("sweep-csv").disabled = false;
+    `${outside}.`;
 }
 
 function exportSweepCsv() {
   if (!app.sweep) return;
-  const name = safeName(`${app.agent.id}-${app.view.state}-sweep-${app.sweep.param}`);
+  const params = app.sweep.param2 ? `${app.sweep.param}-${app.sweep.param2}` : app.sweep.param;
+  const name = safeName(`${app.agent.id}-${app.view.state}-sweep-${params}`);
   downloadBlob(new Blob([plots.sweepCsv(app.sweep.sweep)], { type: "text/csv" }), `${name}.csv`);
 }
 
@@ -1027,6 +1049,7 @@ function wire() {
   });
   $("sweep-form").addEventListener("submit", runSweep);
   $("sweep-param").addEventListener("change", renderSweepControls);
+  $("sweep-param2").addEventListener("change", renderSweepControls);
   $("sweep-csv").addEventListener("click", exportSweepCsv);
   $("export-csv").addEventListener("click", () => exportData("csv"));
   $("export-json").addEventListener("click", () => exportData("json"));

@@ -525,13 +525,61 @@ export function sweepFigure(sweep, pair, current) {
   return { data, layout };
 }
 
+/**
+ * A map over two utility parameters (POST /sweep with param2): side by side, the return on the first
+ * shown objective that the greedy rollout ends with and the one the exact optimum ends with, on one
+ * colour scale; crosses mark the points where the greedy rollout misses the optimum, a ring the current
+ * parameters.
+ */
+export function sweepMapFigure(sweep, pair, current = [null, null]) {
+  const k = pair[0];
+  const xs = sweep.values;
+  const ys = sweep.values2;
+  const grid = (f) => ys.map((_, r) => xs.map((_, c) => f(sweep.points[r * xs.length + c])));
+  const greedyZ = grid((p) => p.rollout_return[k]);
+  const optimumZ = grid((p) => p.optimum_return[k]);
+  const all = [...greedyZ.flat(), ...optimumZ.flat()].filter(Number.isFinite);
+  const [zmin, zmax] = [Math.min(...all), Math.max(...all)];
+  const name = sweep.objective_names[k];
+  const heat = (z, axis, title, showscale) => ({
+    type: "heatmap", x: xs, y: ys, z, zmin, zmax, colorscale: HEAT_SCALE, showscale, name: title,
+    xaxis: `x${axis}`, yaxis: `y${axis}`,
+    colorbar: { title: { text: name, side: "right" }, thickness: 14 },
+    hovertemplate: `${sweep.param} %{x}, ${sweep.param2} %{y}: ${name} %{z:.4g}<extra>${title}</extra>`,
+  });
+  const missed = sweep.points.filter((p) => p.attains === false);
+  const data = [
+    heat(greedyZ, "", "greedy rollout", false),
+    heat(optimumZ, "2", "exact optimum", true),
+    { type: "scatter", mode: "markers", name: "misses the optimum", x: missed.map((p) => p.value), y: missed.map((p) => p.value2),
+      marker: { symbol: "x", size: 9, color: "#d62728" }, xaxis: "x", yaxis: "y" },
+  ];
+  if (current.every((v) => v !== null && v !== undefined)) {
+    for (const axis of ["", "2"]) {
+      data.push({ type: "scatter", mode: "markers", name: "current", showlegend: axis === "", x: [current[0]], y: [current[1]],
+        marker: { symbol: "circle-open", size: 14, color: "#1d2433", line: { width: 2.5 } }, xaxis: `x${axis}`, yaxis: `y${axis}` });
+    }
+  }
+  const layout = baseLayout({
+    title: { text: `Return on ${name} over (${sweep.param}, ${sweep.param2}) at state (${sweep.state.join(", ")}), t = ${sweep.t}`,
+      x: 0.02, font: { size: 14 } },
+    height: 460,
+    legend: { orientation: "h", y: -0.18 },
+    xaxis: { domain: [0, 0.44], title: { text: `${sweep.param} (greedy rollout)` } },
+    yaxis: { title: { text: sweep.param2 } },
+    xaxis2: { domain: [0.52, 0.96], title: { text: `${sweep.param} (exact optimum)` } },
+    yaxis2: { anchor: "x2", matches: "y" },
+  });
+  return { data, layout };
+}
+
 /** The sweep as CSV: one row per value (who answered, the greedy action, both utilities, both returns). */
 export function sweepCsv(sweep) {
   const names = sweep.objective_names;
-  const header = ["value", "utility", "learner", "answered_by", "greedy_action", "rollout_utility", "optimum_value",
+  const header = ["value", ...(sweep.param2 ? ["value2"] : []), "utility", "learner", "answered_by", "greedy_action", "rollout_utility", "optimum_value",
     "optimum_first_action", "attains", ...names.map((n) => `rollout_${n}`), ...names.map((n) => `optimum_${n}`), "caveats"];
   const quote = (x) => (/[",\n]/.test(String(x)) ? `"${String(x).replaceAll('"', '""')}"` : String(x));
-  const rows = sweep.points.map((p) => [p.value, p.utility_spec, p.learner, p.answered_by,
+  const rows = sweep.points.map((p) => [p.value, ...(sweep.param2 ? [p.value2] : []), p.utility_spec, p.learner, p.answered_by,
     sweep.action_names[p.greedy_action] ?? "", p.rollout_utility ?? "", p.optimum_value ?? "",
     sweep.action_names[p.optimum_first_action] ?? "", p.attains ?? "", ...p.rollout_return, ...p.optimum_return,
     p.caveats.join(" | ")]);

@@ -502,3 +502,46 @@ def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_serve
     wait_update(page, token)
     assert page.get_attribute("#sweep-summary", "data-stale") == "true"
     assert_no_console_errors(page)
+
+
+def test_parameter_map_over_debt_and_deadline_is_the_api_grid(page, live_server, artifacts_dir):
+    """Two parameters: both heatmaps (greedy rollout, exact optimum) are the API's returns on the
+    first shown objective, row by row, with a cross at every miss."""
+    open_dashboard(page, live_server)
+    view = shown_view(page)
+    page.select_option("#sweep-param", "deadline")
+    page.select_option("#sweep-param2", "debt")
+    assert page.locator("#sweep-from2").is_visible()
+    page.fill("#sweep-from", "14")
+    page.fill("#sweep-to", "20")
+    page.fill("#sweep-n", "7")
+    page.fill("#sweep-from2", "20")
+    page.fill("#sweep-to2", "23")
+    page.fill("#sweep-n2", "4")
+    page.click("#sweep-run")
+    page.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '28'")
+
+    values, values2 = [float(v) for v in range(14, 21)], [20.0, 21.0, 22.0, 23.0]
+    api = live_server.api(f"/api/agents/{live_server.dst_agent}/sweep", {
+        "state": [int(x) for x in view["state"].split(",")], "accrued": [float(x) for x in view["accrued"].split(",")],
+        "t": int(view["t"]), "utility": view["utility"], "learner": None,
+        "param": "deadline", "values": values, "param2": "debt", "values2": values2})
+    traces = page.evaluate(
+        "() => document.getElementById('sweep-plot').data.map(d => ({name: d.name, type: d.type, x: d.x, y: d.y, z: d.z}))")
+    by_name = {t["name"]: t for t in traces}
+    for name, key in (("greedy rollout", "rollout_return"), ("exact optimum", "optimum_return")):
+        heat = by_name[name]
+        assert heat["type"] == "heatmap" and heat["x"] == values and heat["y"] == values2
+        expected = [[api["points"][r * 7 + c][key][0] for c in range(7)] for r in range(4)]
+        assert heat["z"] == [pytest.approx(row) for row in expected]
+    missed = [(p["value"], p["value2"]) for p in api["points"] if p["attains"] is False]
+    assert list(zip(by_name["misses the optimum"]["x"], by_name["misses the optimum"]["y"])) == missed
+    hits = sum(bool(p["attains"]) for p in api["points"])
+    assert f"attains the exact optimum at {hits} of 28 points of (deadline, debt)" in page.inner_text("#sweep-summary")
+    with page.expect_download() as download:
+        page.click("#sweep-csv")
+    rows = Path(download.value.path()).read_text().splitlines()
+    assert rows[0].startswith("value,value2,utility") and len(rows) == 29
+    page.wait_for_timeout(300)
+    page.locator("#sweep-card").screenshot(path=str(artifacts_dir / "sweep-map.png"))
+    assert_no_console_errors(page)

@@ -64,3 +64,30 @@ def test_non_finite_values_are_refused(client, client_error):
     raw = '{"state": [0, 0], "param": "debt", "values": [1, NaN]}'
     r = client.post("/api/agents/dst-deadlines/sweep", content=raw, headers={"content-type": "application/json"})
     client_error(r, "values", 422)
+
+
+def test_a_map_over_two_parameters_is_every_pair_row_by_row(client):
+    r = post(client, "dst-deadlines", state=[0, 0], utility="dst-debt:debt=20,deadline=17",
+             param="deadline", values=[15, 19], param2="debt", values2=[10, 20, 22])
+    assert r.status_code == 200, r.text
+    sweep = r.json()
+    assert (sweep["param2"], sweep["values"], sweep["values2"]) == ("debt", [15, 19], [10, 20, 22])
+    assert [(p["value"], p["value2"]) for p in sweep["points"]] == [(15, 10), (19, 10), (15, 20), (19, 20), (15, 22), (19, 22)]
+    for p in sweep["points"]:
+        one = client.post("/api/agents/dst-deadlines/distribution", json={
+            "state": [0, 0], "utility": {"name": "dst-debt", "params": {"debt": p["value2"], "deadline": p["value"]}}}).json()
+        assert p["utility_spec"] == one["utility_spec"] and p["greedy_action"] == one["greedy_action"]
+        assert p["optimum_value"] == pytest.approx(one["optimum"]["value"])
+
+
+@pytest.mark.parametrize("body, field, words", [
+    ({"param2": "deadline"}, "param2", "must differ"),
+    ({"param2": "debt"}, "values2", "needs its values"),
+    ({"values2": [1]}, "param2", "without param2"),
+    ({"param2": "nope", "values2": [1]}, "param2", "allowed: debt, deadline"),
+    ({"param2": "debt", "values": list(range(22)), "values2": list(range(21))}, "values2", "more than 441"),
+])
+def test_map_refusals_name_the_field(client, client_error, body, field, words):
+    r = post(client, "dst-deadlines", **{"state": [0, 0], "param": "deadline", "values": [15, 16], **body})
+    detail = client_error(r, field, 422)["detail"]
+    assert words in detail, detail
