@@ -78,12 +78,17 @@ class StatesResponse(BaseModel):
 
 
 # ---------------------------------------------------------------------------------- distribution
-class DistributionRequest(Strict):
+class DecisionPoint(Strict):
+    """Where the agent decides, and under which utility: what /distribution and /sweep share."""
+
     state: list[int] = Field(description="a reachable state, e.g. [0, 0]; GET /api/agents/{id}/states lists them")
     accrued: list[Finite] | None = Field(None, description="discounted return collected so far, one per objective (default 0)")
     t: int = Field(0, ge=0, description="time step, 0..horizon-1")
     utility: UtilitySpec | None = Field(None, description="utility scoring the actions (default: the learner's)")
     learner: int | None = Field(None, ge=0, description="learner index (default: resolved from the utility)")
+
+
+class DistributionRequest(DecisionPoint):
     objectives: list[int] = Field([0, 1], description="the pair of objectives of the joint heatmap")
     include_probs: bool = Field(False, description="also return the full joint distribution [K] per action")
 
@@ -92,12 +97,9 @@ MAX_SWEEP_VALUES = 101
 MAX_SWEEP_POINTS = 441      # a 21 x 21 map
 
 
-class SweepRequest(Strict):
-    state: list[int] = Field(description="a reachable state, e.g. [0, 0]")
-    accrued: list[Finite] | None = Field(None, description="discounted return collected so far (default 0)")
-    t: int = Field(0, ge=0, description="time step, 0..horizon-1")
-    utility: UtilitySpec | None = Field(None, description="the utility whose parameter is swept (default: the learner's)")
-    learner: int | None = Field(None, ge=0, description="learner index (default: resolved from each swept utility)")
+class SweepRequest(DecisionPoint):
+    """A decision point and the utility parameter(s) to sweep (the utility's, or the learner's)."""
+
     param: str = Field(description="a scalar parameter of the utility, e.g. 'deadline'")
     values: list[Finite] = Field(min_length=1, max_length=MAX_SWEEP_VALUES,
                                  description=f"the values to try, 1..{MAX_SWEEP_VALUES} finite numbers")

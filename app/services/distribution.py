@@ -20,6 +20,7 @@ from mocdqn.oracle import Oracle
 from mocdqn.utilities import UtilityError
 
 from ..errors import ApiError, from_library
+from ..schemas import MAX_SWEEP_POINTS
 from .layout import recipe_dict, recipe_key, states_listing, terminal_states
 from .registry import AgentEntry
 
@@ -422,8 +423,6 @@ def sweep_utilities(entry: AgentEntry, q: Query, param: str, values, param2: str
     Only scalar parameters can be swept (every value is validated as the utility would be);
     refusals name ``param``, ``param2``, ``values[i]`` or ``values2[j]`` and say what is allowed.
     """
-    from ..schemas import MAX_SWEEP_POINTS
-
     agent = entry.agent
     _, base, _ = agent.resolve(q.utility, q.learner)
     scalars = [row["name"] for row in base.schema() if row["kind"] == "scalar"]
