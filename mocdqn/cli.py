@@ -504,6 +504,8 @@ def cmd_serve(args) -> int:
 
 def cmd_reproduce(args) -> int:
     import os
+    import signal
+    import threading
 
     from .reproduce import load_result, plan, run_sweep
 
@@ -523,7 +525,20 @@ def cmd_reproduce(args) -> int:
     n_stored = sum(load_result(out, s) is not None for s in specs)
     print(f"reproduce {args.experiment}{' --quick' if args.quick else ''}: {len(specs)} runs "
           f"({n_stored} already stored in {out}), {jobs} at a time on the {args.backend} backend", flush=True)
-    rep = run_sweep(specs, out, jobs=jobs, backend=args.backend, address=args.address, on_result=on_result)
+    drain = None
+    if args.backend == "local" and hasattr(signal, "SIGUSR1"):
+        # kill -USR1 <pid>: finish the runs in flight, start no more (a session or a batch slot ends soon)
+        drain = threading.Event()
+
+        def on_usr1(signum, frame):  # noqa: ARG001 - signal handler signature
+            if not drain.is_set():
+                drain.set()
+                print("  drain requested: the runs in flight finish, no further run starts", flush=True)
+
+        signal.signal(signal.SIGUSR1, on_usr1)
+        print(f"  (kill -USR1 {os.getpid()} to finish the runs in flight and start no more)", flush=True)
+    rep = run_sweep(specs, out, jobs=jobs, backend=args.backend, address=args.address, on_result=on_result,
+                    drain=drain)
     for run_id, why in rep.failed.items():
         print(f"  FAILED {run_id}: {why}", file=sys.stderr)
     for p in rep.outputs:
@@ -531,6 +546,8 @@ def cmd_reproduce(args) -> int:
     table = out / "table1" / "table1.md"
     if table in rep.outputs:
         print(table.read_text())
+    if rep.not_started:
+        print(f"drained: {len(rep.not_started)} run(s) not started; the same command runs them")
     print(f"{len(rep.executed)} run(s) executed, {len(rep.skipped)} reused, {len(rep.failed)} failed, "
           f"{time.perf_counter() - t0:.0f} s")
     return 1 if rep.failed else 0

@@ -25,6 +25,7 @@ import io
 import json
 import math
 import statistics
+import threading
 import time
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import asdict, dataclass, field
@@ -221,6 +222,7 @@ class SweepReport:
     failed: dict[str, str]
     outputs: list[Path]
     wall_s: float
+    not_started: list[str] = field(default_factory=list)   # left by a drain (SIGUSR1), for the next call
 
 
 def result_path(out: Path, spec: RunSpec) -> Path:
@@ -272,15 +274,24 @@ def _raise_terminated(signum, frame) -> None:  # noqa: ARG001 - signal handler s
     raise _Terminated(128 + signum)
 
 
-def _local_backend(specs: list[RunSpec], jobs: int) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
+def _local_backend(specs: list[RunSpec], jobs: int, drain: threading.Event | None = None
+                   ) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
+    """Run ``specs`` in a pool of ``jobs`` worker processes (in this process for one job).
+
+    Runs are handed to the pool one at a time as workers free up, so that once ``drain`` is set
+    no further run starts: the ones in flight finish and are yielded, the rest are left for the
+    next sweep (``mocdqn reproduce`` sets it on SIGUSR1).
+    """
     import multiprocessing as mp
     import os
     import signal
-    import threading
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+    drain = drain if drain is not None else threading.Event()
     if jobs == 1:
         for s in specs:
+            if drain.is_set():
+                return
             try:
                 yield s, execute(s.to_json())
             except Exception as exc:  # noqa: BLE001 - reported per run, the sweep goes on
@@ -294,14 +305,27 @@ def _local_backend(specs: list[RunSpec], jobs: int) -> Generator[tuple[RunSpec, 
     try:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
                                  initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
-            futures = {pool.submit(execute, s.to_json()): s for s in specs}
+            waiting = iter(specs)
+            running: dict = {}
+
+            def fill() -> None:
+                while len(running) < jobs and not drain.is_set():
+                    s = next(waiting, None)
+                    if s is None:
+                        return
+                    running[pool.submit(execute, s.to_json())] = s
+
             try:
-                for fut in as_completed(futures):
-                    exc = fut.exception()
-                    yield futures[fut], (exc if exc is not None else fut.result())
+                fill()
+                while running:
+                    # wake up now and then: a drain requested meanwhile must stop the next submission
+                    done, _ = wait(list(running), timeout=1.0, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        s = running.pop(fut)
+                        exc = fut.exception()
+                        yield s, (exc if exc is not None else fut.result())
+                    fill()
             except BaseException:
-                for f in futures:
-                    f.cancel()
                 for proc in list(getattr(pool, "_processes", {}).values()):
                     proc.terminate()  # stop the runs in flight; finished ones are already on disk
                 raise
@@ -341,8 +365,12 @@ def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None) -> Genera
 
 def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backend: str = "local",
               address: str | None = None, on_result: Callable[[RunSpec, dict], None] | None = None,
-              write_reports: bool = True) -> SweepReport:
-    """Run every spec without a stored result, store each result as it arrives, then write reports."""
+              write_reports: bool = True, drain: threading.Event | None = None) -> SweepReport:
+    """Run every spec without a stored result, store each result as it arrives, then write reports.
+
+    ``drain`` (local backend): once set, no further run starts; the runs in flight finish and
+    are stored, and the report lists the rest as ``not_started`` (the next call runs them).
+    """
     if backend not in BACKENDS:
         raise ReproduceError(f"backend: unknown {backend!r}; allowed: {', '.join(BACKENDS)}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
@@ -355,7 +383,9 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
     todo = [s for s in specs if load_result(out, s) is None]
     skipped = [s.run_id for s in specs if s not in todo]
     executed, failed = [], {}
-    stream = _local_backend(todo, jobs) if backend == "local" else _ray_backend(todo, jobs, address)
+    if drain is not None and backend != "local":
+        raise ReproduceError("drain: only the local backend can drain (a Ray sweep is stopped with Ctrl-C)")
+    stream = _local_backend(todo, jobs, drain) if backend == "local" else _ray_backend(todo, jobs, address)
     try:
         for spec, res in stream:
             if isinstance(res, BaseException):
@@ -368,7 +398,9 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
     finally:
         stream.close()  # an exception here (Ctrl-C, SIGTERM) stops the backend's runs now, not at exit
     outputs = report(specs, out) if write_reports else []
-    return SweepReport(executed, skipped, failed, outputs, time.perf_counter() - t0)
+    finished = set(executed) | set(failed)
+    not_started = [s.run_id for s in todo if s.run_id not in finished]
+    return SweepReport(executed, skipped, failed, outputs, time.perf_counter() - t0, not_started)
 
 
 # ------------------------------------------------------------------------------------------- reports

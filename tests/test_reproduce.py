@@ -273,3 +273,58 @@ def test_a_killed_sweep_leaves_no_run_behind_and_keeps_the_finished_ones(tmp_pat
     # the finished run is kept, the stopped ones are not stored, and a restart would redo only them
     assert load_result(tmp_path, quick) is not None
     assert sorted(p.name for p in (tmp_path / "runs" / "fig3a").iterdir()) == ["nsw-q"]
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_drained_sweep_finishes_the_runs_in_flight_and_starts_no_more(tmp_path, jobs):
+    import threading
+
+    specs = [RunSpec("fig3a", "nsw-q", "toy", ("product",), 50, seed, 50, 5) for seed in range(5)]
+    drain = threading.Event()
+    rep = run_sweep(specs, tmp_path, jobs=jobs, drain=drain, write_reports=False,
+                    on_result=lambda spec, res: drain.set())          # drain once the first run is stored
+    # the first run, and with two workers the one beside it; nothing after
+    assert 1 <= len(rep.executed) <= jobs and not rep.failed
+    assert sorted(rep.executed + rep.not_started) == sorted(s.run_id for s in specs)
+    assert all(load_result(tmp_path, s) is None for s in specs if s.run_id in rep.not_started)
+    # the next sweep runs exactly the rest
+    again = run_sweep(specs, tmp_path, jobs=jobs, write_reports=False)
+    assert sorted(again.executed) == sorted(rep.not_started) and sorted(again.skipped) == sorted(rep.executed)
+    assert again.not_started == []
+
+
+def test_sigusr1_drains_the_reproduce_command(tmp_path):
+    """`kill -USR1` on `mocdqn reproduce`: the runs in flight finish and are stored, the rest are left."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    exe = Path(sys.executable).with_name("mocdqn")
+    proc = subprocess.Popen([str(exe), "reproduce", "fig3a", "--quick", "--jobs", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    lines = []
+    try:
+        deadline = time.monotonic() + 180
+        for line in proc.stdout:          # the first stored run, then the signal
+            lines.append(line)
+            if line.strip().startswith("done "):
+                proc.send_signal(signal.SIGUSR1)
+                break
+            assert time.monotonic() < deadline, "".join(lines)
+        rest, _ = proc.communicate(timeout=180)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = "".join(lines) + rest
+    assert proc.returncode == 0, text
+    assert "drain requested" in text
+    done = [ln for ln in text.splitlines() if ln.strip().startswith("done ")]
+    # the first run, and the (at most two) runs in flight when the signal arrived
+    assert 1 <= len(done) <= 3, text
+    stored = list((out / "runs" / "fig3a").rglob("*.json"))
+    assert len(stored) == len(done)
+    planned = len(plan("fig3a", quick=True))
+    assert f"drained: {planned - len(done)} run(s) not started" in text
