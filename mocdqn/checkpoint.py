@@ -140,8 +140,8 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
     # only now are the previous weights and trainer files unreferenced; so is anything an
     # interrupted save left behind (files written before a crash kept the config from naming them)
     keep = {weights_name, trainer_entry["file"] if trainer_entry else None}
-    for old in list(directory.glob("weights-*.safetensors")) + list(directory.glob("trainer-*.safetensors")):
-        if old.name not in keep and _ORPHAN.fullmatch(old.name):
+    for old in directory.iterdir():
+        if _ORPHAN.fullmatch(old.name) and old.name not in keep:
             old.unlink(missing_ok=True)
     return directory / CONFIG_NAME
 

@@ -183,14 +183,10 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
         ended = ended | ((h == k + 1) & done_seq[k][None, :])
     # bootstrap from s_h with m's greedy action there
     flat = ((h - 1) * B + torch.arange(B)[None, :])                              # [M, B] rows of the nB states
-    if across_learners:
-        # the bootstrap at s_h may take another learner's continuation (the chain above is m's own)
-        source, a_star = source_all.gather(1, flat), a_all.gather(1, flat)       # [M, B]
-        p_star = p_all[source, flat, a_star]                                       # [M, B, K]
-    else:
-        a_star = greedy.view(M, n * B).gather(1, flat)                           # [M, B]
-        p_h = p_all.gather(1, flat[:, :, None, None].expand(M, B, p_all.shape[2], K))  # [M, B, A, K]
-        p_star = p_h.gather(2, a_star[:, :, None, None].expand(M, B, 1, K))[:, :, 0]
+    # (with bootstrap_from all the choice at s_h may be another learner's continuation; the chain
+    # above is m's own either way)
+    source, a_star = source_all.gather(1, flat), a_all.gather(1, flat)           # [M, B]
+    p_star = p_all[source, flat, a_star]                                           # [M, B, K]
     disc = (gamma[None, None, :] ** h[:, :, None].to(gamma.dtype)) * (~ended)[:, :, None].to(gamma.dtype)
     return project(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1),
                    agent.support).reshape(M, B, K)

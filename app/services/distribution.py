@@ -440,15 +440,20 @@ def sweep_utilities(entry: AgentEntry, q: Query, param: str, values, param2: str
         if len(values) * len(values2) > MAX_SWEEP_POINTS:
             raise ApiError(422, "values2", f"values2: a map of {len(values)} x {len(values2)} = "
                                            f"{len(values) * len(values2)} points is more than {MAX_SWEEP_POINTS}")
-    for field, name, vals in (("values", param, values), ("values2", param2, values2 or [])):
+    def each(field: str, name: str, vals) -> list[mocdqn.Utility]:
+        out = []
         for i, value in enumerate(vals):
             try:
-                base.with_params(**{name: float(value)})
+                out.append(base.with_params(**{name: float(value)}))
             except UtilityError as e:
                 raise ApiError(422, f"{field}[{i}]", f"{field}[{i}]: {e}") from None
+        return out
+
+    first = each("values", param, values)
     if param2 is None:
-        return [(base.with_params(**{param: float(v)}), float(v), None) for v in values]
-    return [(base.with_params(**{param: float(v), param2: float(w)}), float(v), float(w)) for w in values2 for v in values]
+        return [(u, float(v), None) for u, v in zip(first, values)]
+    each("values2", param2, values2)          # every value of param2 alone, so that a refusal names values2[j]
+    return [(u.with_params(**{param2: float(w)}), float(v), float(w)) for w in values2 for u, v in zip(first, values)]
 
 
 def _finite(x) -> float | None:

@@ -3,7 +3,7 @@
 import * as api from "./api.js";
 import * as plots from "./plots.js";
 import { EnvView, pathFromSteps, stateKey, successor } from "./envview.js";
-import { UtilityForm, thresholdSpan } from "./utilform.js";
+import { UtilityForm, sliderRange } from "./utilform.js";
 import { normaliseUtility, parseCompact, toCompact, viewFromQuery, writeViewToUrl } from "./state.js";
 import { downloadBlob, downloadPlot, safeName } from "./download.js";
 
@@ -238,12 +238,11 @@ function sweepParams() {
   const schema = app.utilities.find((x) => x.name === u.name)?.params || [];
   const rows = schema.filter((row) => row.kind === "scalar").map((row) => {
     const value = u.params?.[row.name] ?? row.default ?? 0;
-    const span = thresholdSpan(row.threshold, app.agent.support) || row.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
-    return { name: row.name, value, span };
+    return { name: row.name, value, span: sliderRange(row, value, app.agent.support) };
   });
   if (u.name === "expr") {
     for (const [name, value] of Object.entries(u.params || {})) {
-      if (name !== "expr" && typeof value === "number") rows.push({ name, value, span: [Math.min(0, value), Math.max(1, 2 * Math.abs(value))] });
+      if (name !== "expr" && typeof value === "number") rows.push({ name, value, span: sliderRange(null, value, null) });
     }
   }
   return rows;

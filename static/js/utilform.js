@@ -26,6 +26,14 @@ export function vectorGuess(row, d) {
   return Array.from({ length: d }, () => (lo + hi) / 2);
 }
 
+/**
+ * The range a control for a scalar parameter spans: for a threshold, what the agent's support
+ * represents; else the schema's suggested range; else one around the value.
+ */
+export function sliderRange(row, value, support) {
+  return thresholdSpan(row?.threshold, support) || row?.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+}
+
 /** The values of sign * r[objective] that a support {v_min, v_max} represents, or null. */
 export function thresholdSpan(threshold, support) {
   if (!threshold || !support || !(threshold.objective < support.v_min.length)) return null;
@@ -131,7 +139,7 @@ export class UtilityForm {
 
   scalarControl(row, value, label, set, key) {
     const wrap = node("div", { class: "param", title: `${row.description} (default ${row.default_doc})` });
-    const [lo, hi] = thresholdSpan(row.threshold, this.support) || row.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+    const [lo, hi] = sliderRange(row, value, this.support);
     wrap.append(node("span", { class: "param-name" }, label));
     const slider = node("input", {
       type: "range",
