@@ -308,6 +308,12 @@ async function runSweep(event) {
     const sweep = await api.postSweep(app.agent.id, body);
     clearMessage("sweep");
     app.sweep = { sweep, key, param, param2 };
+    // in the link: opening it runs the same sweep again
+    const axis = (suffix) => [Number($(`sweep-from${suffix}`).value), Number($(`sweep-to${suffix}`).value)];
+    const [from, to] = axis("");
+    const [from2, to2] = param2 ? axis("2") : [null, null];
+    app.view.sweep = { param, from, to, n: values.length, param2, from2, to2, n2: param2 ? values2.length : null };
+    writeViewToUrl(app.view);
     renderSweep();
   } catch (error) {
     showError(error, "sweep", "sweep");
@@ -351,6 +357,28 @@ function renderSweep() {
     `${outside}.`;
 }
 
+/** A link's sweep (view.sweep): fill the form with it and run it; a parameter the utility lacks is named and dropped. */
+async function restoreSweep() {
+  const wanted = app.view.sweep;
+  if (!wanted) return;
+  const names = sweepParams().map((row) => row.name);
+  const missing = [wanted.param, wanted.param2].filter((name) => name && !names.includes(name));
+  if (missing.length) {
+    showMessage(`sweep ${missing.join(", ")} from the link: not a scalar parameter of ${utilityText(app.view.utility)}; ` +
+      `choose one of ${names.join(", ") || "(none)"}`, "error", "sweep");
+    app.view.sweep = null;
+    writeViewToUrl(app.view);
+    return;
+  }
+  $("sweep-param").value = wanted.param;
+  renderSweepControls();
+  $("sweep-param2").value = wanted.param2 || "";
+  renderSweepControls();
+  [$("sweep-from").value, $("sweep-to").value, $("sweep-n").value] = [wanted.from, wanted.to, wanted.n];
+  if (wanted.param2) [$("sweep-from2").value, $("sweep-to2").value, $("sweep-n2").value] = [wanted.from2, wanted.to2, wanted.n2];
+  await runSweep();
+}
+
 function exportSweepCsv() {
   if (!app.sweep) return;
   const params = app.sweep.param2 ? `${app.sweep.param}-${app.sweep.param2}` : app.sweep.param;
@@ -372,7 +400,8 @@ async function selectAgent(id, { keepView = false } = {}) {
     $("sweep-csv").disabled = true;
   }
   if (!keepView) {
-    app.view = { ...app.view, agent: id, learner: null, state: null, accrued: null, t: null, pair: [0, 1], utility: null, action: null, compare: null };
+    app.view = { ...app.view, agent: id, learner: null, state: null, accrued: null, t: null, pair: [0, 1], utility: null, action: null,
+      compare: null, sweep: null };
   }
   app.view.agent = id;
   const d = agent.objectives.length;
@@ -1102,6 +1131,7 @@ async function init() {
   if (app.view.agent && !fromUrl) showMessage(`agent ${app.view.agent} from the link is not loaded; showing another`);
   const id = fromUrl ? app.view.agent : (app.agents.find((a) => a.id === "dst-deadlines") || app.agents[0]).id;
   await selectAgent(id, { keepView: fromUrl });
+  if (fromUrl) await restoreSweep();
 }
 
 init();

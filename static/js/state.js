@@ -14,6 +14,7 @@ export function emptyView() {
     utility: null, // {name, params}; null: the agent's own utility
     action: null,
     compare: null, // {agent, learner}
+    sweep: null, // {param, from, to, n, param2, from2, to2, n2}: the parameter sweep last run (param2 null: a line)
   };
 }
 
@@ -122,6 +123,29 @@ function parseInteger(text) {
   return Number.isInteger(x) ? x : null;
 }
 
+const IDENTIFIER = /^[A-Za-z_][A-Za-z0-9_]*$/;
+
+/** "deadline:12:22:11" -> {param, from, to, n}, or null when it is not one (n must be 2..101, as the API asks). */
+function parseSweepAxis(text) {
+  if (!text) return null;
+  const parts = text.split(":");
+  if (parts.length !== 4 || !IDENTIFIER.test(parts[0])) return null;
+  const [from, to, n] = parts.slice(1).map((x) => (x.trim() === "" ? NaN : Number(x)));
+  if (!Number.isFinite(from) || !Number.isFinite(to) || !Number.isInteger(n) || n < 2 || n > 101) return null;
+  return { param: parts[0], from, to, n };
+}
+
+function parseSweep(q) {
+  const first = parseSweepAxis(q.get("sweep"));
+  if (!first) return null;
+  const second = parseSweepAxis(q.get("sweep2"));
+  const sweep = { ...first, param2: null, from2: null, to2: null, n2: null };
+  if (second && second.param !== first.param) {
+    Object.assign(sweep, { param2: second.param, from2: second.from, to2: second.to, n2: second.n });
+  }
+  return sweep;
+}
+
 /** URL query string -> view (unknown or malformed entries are dropped, never thrown). */
 export function viewFromQuery(search) {
   const q = new URLSearchParams(search);
@@ -142,6 +166,7 @@ export function viewFromQuery(search) {
     const learner = colon > 0 ? parseInteger(compare.slice(colon + 1)) : null;
     view.compare = { agent, learner };
   }
+  view.sweep = parseSweep(q);
   return view;
 }
 
@@ -159,6 +184,11 @@ export function queryFromView(view) {
   if (view.compare && view.compare.agent) {
     const learner = view.compare.learner === null || view.compare.learner === undefined ? "" : view.compare.learner;
     q.set("compare", `${view.compare.agent}:${learner}`);
+  }
+  const sweep = view.sweep;
+  if (sweep && sweep.param) {
+    q.set("sweep", [sweep.param, formatNumber(sweep.from), formatNumber(sweep.to), sweep.n].join(":"));
+    if (sweep.param2) q.set("sweep2", [sweep.param2, formatNumber(sweep.from2), formatNumber(sweep.to2), sweep.n2].join(":"));
   }
   return q.toString();
 }

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.browser.conftest import ConsoleLog
+
 pytestmark = pytest.mark.timeout(120)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -349,16 +351,27 @@ def test_view_state_codec_round_trips(page, live_server):
             {name: 'product', params: {}},
             {name: 'expr', params: {expr: 'min(r0, 2*r1) - c', c: 1}},
         ];
+        const sweeps = [
+            null,
+            {param: 'deadline', from: 12, to: 22.5, n: 11, param2: null, from2: null, to2: null, n2: null},
+            {param: 'deadline', from: -3, to: 2, n: 2, param2: 'debt', from2: 19.9, to2: 23.7, n2: 101},
+        ];
         const out = [];
-        for (const utility of utilities) {
+        utilities.forEach((utility, i) => {
             const view = {...s.emptyView(), agent: 'a', learner: 3, state: '2,1', accrued: [8.2, -2], t: 3,
-                          pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}};
+                          pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}, sweep: sweeps[i % 3]};
             out.push([view, s.viewFromQuery(s.queryFromView(view))]);
-        }
-        return out;
+        });
+        // malformed sweeps are dropped, not thrown: too many values, not a number, a second axis repeating the first
+        const dropped = ['sweep=deadline:1:2:102', 'sweep=deadline:1:x:5', 'sweep=1bad:1:2:5', 'sweep=deadline:1:2']
+            .map((q) => s.viewFromQuery(q).sweep);
+        const repeated = s.viewFromQuery('sweep=debt:1:2:5&sweep2=debt:3:4:5').sweep;
+        return {out, dropped, repeated};
     }""")
-    for written, read in result:
+    for written, read in result["out"]:
         assert read == written
+    assert result["dropped"] == [None, None, None, None]
+    assert result["repeated"] == {"param": "debt", "from": 1, "to": 2, "n": 5, "param2": None, "from2": None, "to2": None, "n2": None}
 
 
 def test_toy_graph_greys_the_illegal_action(page, live_server):
@@ -502,6 +515,42 @@ def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_serve
     wait_update(page, token)
     assert page.get_attribute("#sweep-summary", "data-stale") == "true"
     assert_no_console_errors(page)
+
+
+def test_sweep_travels_in_the_link_and_runs_again(page, live_server):
+    """The page URL carries the sweep last run: reloading it (or opening it elsewhere) fills the form and
+    plots the same points; a link naming a parameter the utility lacks says so."""
+    open_dashboard(page, live_server)
+    page.select_option("#sweep-param", "deadline")
+    page.select_option("#sweep-param2", "debt")
+    for field, value in (("sweep-from", "14"), ("sweep-to", "18"), ("sweep-n", "5"),
+                         ("sweep-from2", "20"), ("sweep-to2", "22"), ("sweep-n2", "3")):
+        page.fill(f"#{field}", value)
+    page.click("#sweep-run")
+    page.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '15'")
+    query = urllib.parse.parse_qs(urllib.parse.urlparse(page.url).query)
+    assert query["sweep"] == ["deadline:14:18:5"] and query["sweep2"] == ["debt:20:22:3"]
+    heat = "() => document.getElementById('sweep-plot').data.map(d => ({name: d.name, x: d.x, y: d.y, z: d.z}))"
+    traces, summary = page.evaluate(heat), page.inner_text("#sweep-summary")
+
+    url = page.url
+    other = page.context.new_page()
+    other.console_log = ConsoleLog(other)
+    other.goto(url)
+    other.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '15'")
+    assert other.evaluate(heat) == traces
+    assert other.inner_text("#sweep-summary") == summary
+    assert [other.input_value(f"#{f}") for f in ("sweep-param", "sweep-from", "sweep-to", "sweep-n")] == ["deadline", "14", "18", "5"]
+    assert other.input_value("#sweep-param2") == "debt"
+    assert other.url == url
+    assert_no_console_errors(other)
+
+    other.goto(url.replace("sweep=deadline", "sweep=nosuch"))
+    other.wait_for_selector("#messages .message.error")
+    message = other.inner_text("#messages")
+    assert "sweep nosuch from the link" in message and "deadline" in message
+    assert "sweep=" not in other.url
+    other.close()
 
 
 def test_parameter_map_over_debt_and_deadline_is_the_api_grid(page, live_server, artifacts_dir):
