@@ -119,6 +119,7 @@ class SweepPoint(BaseModel):
     rollout_return: list[float]
     rollout_utility: float | None
     rollout_final_state: list[int]
+    policy_value: float | None
     optimum_value: float | None
     optimum_first_action: int | None
     optimum_return: list[float]
@@ -163,8 +164,10 @@ class Rollout(BaseModel):
     steps: list[RolloutStep]
     # "return" is a keyword: the alias keeps the JSON name
     return_: list[float] = Field(alias="return")
-    utility: float | None
+    utility: float | None = Field(description="u of this rollout's return (the most probable outcome at every step)")
     final_state: list[int] = Field(description="where the rollout ends (after its last step)")
+    policy_value: float | None = Field(description="E[u(G)] of the greedy policy from here over every outcome of the exact "
+                                                   "model (equal to `utility` on a deterministic task); null if too many outcomes")
 
 
 class Trajectory(BaseModel):
@@ -198,6 +201,8 @@ class DistributionResponse(BaseModel):
     greedy_action: int
     rollout: Rollout
     optimum: OptimumInfo
+    attains: bool | None = Field(description="the greedy policy's exact ESR from here (rollout.policy_value) equals the "
+                                             "optimum's value, to a relative 1e-6")
 
 
 class TimelineResponse(BaseModel):

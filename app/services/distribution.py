@@ -192,22 +192,16 @@ def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, 
     the greedy action per (agent, learner, utility, state, accrued, t): rollouts from different
     states that meet share the rest of their walk.
     """
-    agent, task = entry.agent, entry.agent.task
+    task = entry.agent.task
     gamma = np.asarray(task.gamma, dtype=np.float64)
     terminal = terminal_states(task)
     state, acc = q.state, q.accrued.astype(np.float64)
     ukey = json.dumps(utility.to_json(), sort_keys=True)
+    decisions = LRU(4096) if decisions is None else decisions   # the policy's value below asks again
     steps = []
     t = q.t
     while t < task.horizon and state not in terminal:
-        key = decision_key(entry, learner, ukey, state, acc, t)
-        a = decisions.get(key) if decisions is not None else None
-        if a is None:
-            obs = np.asarray(task.observation(state))[None]
-            # Agent.scores: the same scoring as return_distribution (illegal actions at -inf)
-            a = int(torch.argmax(agent.scores(obs, acc[None], np.array([t]), utilities=[utility], learner=learner)[0]))
-            if decisions is not None:
-                decisions.put(key, a)
+        a = greedy_decision(entry, utility, learner, ukey, state, acc, t, decisions)
         prob, nxt, reward, ended = max(task.transitions(state, a), key=lambda o: o[0])
         reward = np.asarray(reward, dtype=np.float64)
         steps.append({"state": list(state), "action": a, "reward": reward.tolist(), "accrued": acc.tolist(), "t": t})
@@ -217,7 +211,73 @@ def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, 
         if ended:
             break
     value = _finite(utility(torch.as_tensor(acc, dtype=torch.float64)))
-    return {"steps": steps, "return": acc.tolist(), "utility": value, "final_state": list(state)}
+    return {"steps": steps, "return": acc.tolist(), "utility": value, "final_state": list(state),
+            "policy_value": greedy_policy_value(entry, q, utility, learner, decisions)}
+
+
+def greedy_decision(entry: AgentEntry, utility: mocdqn.Utility, learner: int, ukey: str, state, acc: np.ndarray, t: int,
+                    decisions: LRU) -> int:
+    """The learner's ESR-greedy action at (state, acc, t), memoised in ``decisions``."""
+    key = decision_key(entry, learner, ukey, state, acc, t)
+    a = decisions.get(key)
+    if a is None:
+        obs = np.asarray(entry.agent.task.observation(state))[None]
+        # Agent.scores: the same scoring as return_distribution (illegal actions at -inf)
+        scores = entry.agent.scores(obs, acc[None], np.array([t]), utilities=[utility], learner=learner)
+        a = int(torch.argmax(scores[0]))
+        decisions.put(key, a)
+    return a
+
+
+#: Outcome nodes `greedy_policy_value` walks at most before it gives up (None): the shipped tasks
+#: need 1 (deterministic DST and Fruit-Tree: the rollout itself) to 3 (the toy).
+POLICY_VALUE_MAX_NODES = 20_000
+
+
+def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU,
+                        max_nodes: int = POLICY_VALUE_MAX_NODES) -> float | None:
+    """E[u(G)] of the learner's greedy policy from (state, accrued, t), exactly, over every outcome of the
+    model (the rollout follows only the most probable one). It is what the oracle's optimum is compared
+    with: on a stochastic task one rollout's utility is one outcome's, not the policy's ESR.
+    None when the outcome tree exceeds ``max_nodes``.
+    """
+    task = entry.agent.task
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    terminal = terminal_states(task)
+    ukey = json.dumps(utility.to_json(), sort_keys=True)
+    # (probability, state, acc, t) frontier, expanded breadth-first; leaves collect (probability, return)
+    frontier = [(1.0, q.state, q.accrued.astype(np.float64), q.t)]
+    leaves_p, leaves_g = [], []
+    nodes = 0
+    while frontier:
+        nodes += len(frontier)
+        if nodes > max_nodes:
+            return None
+        following = []
+        for p, state, acc, t in frontier:
+            if t >= task.horizon or state in terminal:
+                leaves_p.append(p)
+                leaves_g.append(acc)
+                continue
+            a = greedy_decision(entry, utility, learner, ukey, state, acc, t, decisions)
+            for prob, nxt, reward, ended in task.transitions(state, a):
+                nacc = acc + gamma ** t * np.asarray(reward, dtype=np.float64)
+                if ended:
+                    leaves_p.append(p * prob)
+                    leaves_g.append(nacc)
+                else:
+                    following.append((p * prob, nxt, nacc, t + 1))
+        frontier = following
+    values = utility(torch.as_tensor(np.stack(leaves_g), dtype=torch.float64)).numpy()
+    return _finite(float(np.dot(leaves_p, values)))
+
+
+def attains_optimum(policy_value: float | None, optimum_value: float | None) -> bool | None:
+    """The verdict the page and the sweep show: the greedy policy's exact ESR equals the optimum's
+    (relative tolerance 1e-6, far below any utility difference the shipped tasks have)."""
+    if policy_value is None or optimum_value is None:
+        return None
+    return abs(optimum_value - policy_value) <= 1e-6 * max(1.0, abs(optimum_value))
 
 
 def decision_key(entry: AgentEntry, learner: int, ukey: str, state, acc, t: int) -> tuple:
@@ -366,6 +426,7 @@ class DistributionService:
             opt = self.oracles.optimum(task, u, q.state, q.accrued, q.t)
         else:
             opt = uncached_optimum(mocdqn.make_task(**task.to_json()), u, q.state, q.accrued, q.t)
+        optimum = optimum_json(opt, q, u, task)
         return {
             "agent": entry.id, "learner": idx, "learner_utility": dist.learner_utility.to_json(),
             "utility": u.to_json(), "utility_spec": u.spec, "answered_by": dist.answered_by,
@@ -374,7 +435,7 @@ class DistributionService:
             "support": support.to_json(), "pair": [i, j],
             "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
             "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
-            "optimum": optimum_json(opt, q, u, task), "terminal": terminal,
+            "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
             "caveats": support_caveats(task, support, u, q),
         }
 
@@ -390,13 +451,13 @@ def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mo
     opt = None if terminal else service.oracles.optimum(task, dist.utility, q.state, q.accrued, q.t)
     optimum = optimum_json(opt, uq, dist.utility, task)
     value_opt, value_roll = optimum["value"], roll["utility"]
-    attains = None if value_opt is None or value_roll is None else \
-        abs(value_opt - value_roll) <= 1e-6 * max(1.0, abs(value_opt))
+    attains = attains_optimum(roll["policy_value"], value_opt)
     return {
         "value": float(value), "value2": value2, "utility_spec": dist.utility.spec, "learner": dist.learner,
         "answered_by": dist.answered_by, "greedy_action": None if terminal else int(dist.greedy_action),
         "expected_utility": [_finite(x) if legal else None for x, legal in zip(dist.expected_utility, dist.legal)],
         "rollout_return": roll["return"], "rollout_utility": value_roll, "rollout_final_state": roll["final_state"],
+        "policy_value": roll["policy_value"],
         "optimum_value": value_opt, "optimum_first_action": optimum["first_action"],
         "optimum_return": list(optimum["final_return"]), "attains": attains,
         "caveats": support_caveats(task, agent.support, dist.utility, q),

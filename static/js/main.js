@@ -342,7 +342,7 @@ function renderSweep() {
   $("sweep-summary").dataset.stale = String(stale);
   $("sweep-csv").disabled = false;
   if (param2) {
-    $("sweep-summary").textContent = `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy rollout attains ` +
+    $("sweep-summary").textContent = `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy policy attains ` +
       `the exact optimum at ${hits} of ${sweep.points.length} points of (${param}, ${param2})${outside}.`;
     return;
   }
@@ -352,7 +352,7 @@ function renderSweep() {
     if (before && JSON.stringify(before.rollout_return) !== JSON.stringify(p.rollout_return)) switches.push(`${before.value}..${p.value}`);
   });
   $("sweep-summary").textContent =
-    `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy rollout attains the exact optimum at ${hits} of ` +
+    `${stale ? "Stale (the view changed since; press Sweep). " : ""}The greedy policy attains the exact optimum at ${hits} of ` +
     `${sweep.points.length} values of ${param}; its return changes between ${switches.length ? switches.join(", ") : "no two neighbouring values"}` +
     `${outside}.`;
 }
@@ -624,33 +624,26 @@ function renderSummary(dist) {
   optimumPathNode.textContent = pathText(optimumIds, (Array.isArray(trajectory) ? trajectory : trajectory.actions || []).length);
   optimumPathNode.dataset.path = optimumIds.join(" ");
 
+  // The verdict is the API's: the greedy policy's exact E[u] over every outcome (rollout.policy_value)
+  // against the optimum; the paths drawn follow the most probable outcome of each step.
   const attains = $("attains");
   const value = optimum.value;
-  const gap = value - rollout.utility;
-  const tolerance = 1e-6 * Math.max(1, Math.abs(value));
+  const policyValue = rollout.policy_value;
   const stochastic = (app.states.layout.edges || []).some((e) => e.prob !== undefined && e.prob < 1);
-  if (stochastic && !dist.terminal && optimum.first_action !== null && optimum.first_action !== undefined) {
-    // One rollout of a stochastic task is one outcome (the most probable), not an expectation: judge the decision.
-    const same = dist.greedy_action === optimum.first_action;
-    attains.textContent = same
-      ? `The greedy action is the oracle's optimal first action (paths show the most probable outcome).`
-      : `The greedy action differs from the oracle's optimal first action ${dist.action_names[optimum.first_action]}.`;
-    attains.className = same ? "verdict-ok" : "verdict-miss";
-    attains.dataset.attains = String(same);
-    app.envView.setPaths({ greedy: greedyIds, optimum: optimumIds });
-    return;
-  }
-  if (!Number.isFinite(gap)) {
+  const outcome = stochastic && Number.isFinite(rollout.utility) && rollout.utility !== policyValue
+    ? ` (the path drawn is the most probable outcome, u = ${plots.fmt(rollout.utility)})` : "";
+  if (dist.attains === null || dist.attains === undefined || !Number.isFinite(policyValue)) {
     attains.textContent = "–";
     attains.className = "";
-  } else if (Math.abs(gap) <= tolerance) {
-    attains.textContent = "The greedy rollout attains the exact optimum.";
+  } else if (dist.attains) {
+    attains.textContent = `The greedy policy attains the exact optimum, E[u] = ${plots.fmt(value)}${outcome}.`;
     attains.className = "verdict-ok";
   } else {
-    attains.textContent = `The greedy rollout misses the optimum by ${plots.fmt(gap)} (u = ${plots.fmt(rollout.utility)} vs ${plots.fmt(value)}).`;
+    attains.textContent = `The greedy policy misses the optimum by ${plots.fmt(value - policyValue)} ` +
+      `(E[u] = ${plots.fmt(policyValue)} vs ${plots.fmt(value)})${outcome}.`;
     attains.className = "verdict-miss";
   }
-  attains.dataset.attains = String(Math.abs(gap) <= tolerance);
+  attains.dataset.attains = String(dist.attains);
   app.envView.setPaths({ greedy: greedyIds, optimum: optimumIds });
 }
 

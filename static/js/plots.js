@@ -473,9 +473,9 @@ export function projectionsFigure(dist, a) {
 }
 
 /**
- * A utility parameter swept at one decision point (POST /sweep): the greedy rollout's utility and the
- * exact optimum per value, then, per shown objective, the return each ends with. A cross marks a value
- * at which the greedy rollout misses the optimum; the dashed line is the parameter's current value.
+ * A utility parameter swept at one decision point (POST /sweep): the greedy policy's exact E[u] and the
+ * exact optimum per value, then, per shown objective, the return each rollout ends with. A cross marks a
+ * value at which the greedy policy misses the optimum; the dashed line is the parameter's current value.
  */
 export function sweepFigure(sweep, pair, current) {
   const xs = sweep.points.map((p) => p.value);
@@ -485,13 +485,13 @@ export function sweepFigure(sweep, pair, current) {
   const rows = 1 + objectives.length;
   const missed = sweep.points.filter((p) => p.attains === false);
   const data = [
-    { type: "scatter", mode: "lines+markers", name: "greedy rollout", x: xs, y: sweep.points.map((p) => p.rollout_utility),
+    { type: "scatter", mode: "lines+markers", name: "greedy policy", x: xs, y: sweep.points.map((p) => p.policy_value),
       line: { color: greedy, width: 2 }, marker: { size: 6 }, xaxis: "x", yaxis: "y",
       customdata: sweep.points.map((p) => [p.learner, p.answered_by, sweep.action_names[p.greedy_action] ?? "–"]),
-      hovertemplate: "%{x}: u = %{y:.4g}<br>learner #%{customdata[0]} (%{customdata[1]}), first %{customdata[2]}<extra></extra>" },
+      hovertemplate: "%{x}: E[u] = %{y:.4g}<br>learner #%{customdata[0]} (%{customdata[1]}), first %{customdata[2]}<extra></extra>" },
     { type: "scatter", mode: "lines", name: "exact optimum", x: xs, y: sweep.points.map((p) => p.optimum_value),
       line: { color: optimum, width: 2, dash: "dash" }, xaxis: "x", yaxis: "y" },
-    { type: "scatter", mode: "markers", name: "misses the optimum", x: missed.map((p) => p.value), y: missed.map((p) => p.rollout_utility),
+    { type: "scatter", mode: "markers", name: "misses the optimum", x: missed.map((p) => p.value), y: missed.map((p) => p.policy_value),
       marker: { symbol: "x", size: 11, color: "#d62728" }, xaxis: "x", yaxis: "y" },
   ];
   objectives.forEach((k, r) => {
@@ -528,7 +528,7 @@ export function sweepFigure(sweep, pair, current) {
 /**
  * A map over two utility parameters (POST /sweep with param2): side by side, the return on the first
  * shown objective that the greedy rollout ends with and the one the exact optimum ends with, on one
- * colour scale; crosses mark the points where the greedy rollout misses the optimum, a ring the current
+ * colour scale; crosses mark the points where the greedy policy misses the optimum, a ring the current
  * parameters.
  */
 export function sweepMapFigure(sweep, pair, current = [null, null]) {
@@ -576,11 +576,11 @@ export function sweepMapFigure(sweep, pair, current = [null, null]) {
 /** The sweep as CSV: one row per value (who answered, the greedy action, both utilities, both returns). */
 export function sweepCsv(sweep) {
   const names = sweep.objective_names;
-  const header = ["value", ...(sweep.param2 ? ["value2"] : []), "utility", "learner", "answered_by", "greedy_action", "rollout_utility", "optimum_value",
+  const header = ["value", ...(sweep.param2 ? ["value2"] : []), "utility", "learner", "answered_by", "greedy_action", "policy_value", "rollout_utility", "optimum_value",
     "optimum_first_action", "attains", ...names.map((n) => `rollout_${n}`), ...names.map((n) => `optimum_${n}`), "caveats"];
   const quote = (x) => (/[",\n]/.test(String(x)) ? `"${String(x).replaceAll('"', '""')}"` : String(x));
   const rows = sweep.points.map((p) => [p.value, ...(sweep.param2 ? [p.value2] : []), p.utility_spec, p.learner, p.answered_by,
-    sweep.action_names[p.greedy_action] ?? "", p.rollout_utility ?? "", p.optimum_value ?? "",
+    sweep.action_names[p.greedy_action] ?? "", p.policy_value ?? "", p.rollout_utility ?? "", p.optimum_value ?? "",
     sweep.action_names[p.optimum_first_action] ?? "", p.attains ?? "", ...p.rollout_return, ...p.optimum_return,
     p.caveats.join(" | ")]);
   return [header, ...rows].map((row) => row.map(quote).join(",")).join("\n") + "\n";

@@ -161,8 +161,8 @@ def test_deadline_edit_updates_greedy_action_and_path_as_the_api_says(page, live
     steps = [",".join(str(x) for x in s["state"]) for s in api["rollout"]["steps"]]
     assert page.get_attribute("#greedy-path", "data-path").split()[: len(steps)] == steps
     assert float(page.get_attribute("#optimum", "data-value")) == pytest.approx(api["optimum"]["value"])
-    attains = abs(api["rollout"]["utility"] - api["optimum"]["value"]) <= 1e-6 * max(1, abs(api["optimum"]["value"]))
-    assert page.get_attribute("#attains", "data-attains") == str(attains).lower()
+    assert page.get_attribute("#attains", "data-attains") == str(api["attains"]).lower()
+    assert ("attains the exact optimum" in page.inner_text("#attains")) is api["attains"]
     assert page.locator("#env-view polyline.path-greedy, #env-view circle.path-greedy").count() == 1
     assert page.locator("#env-view polyline.path-optimum, #env-view circle.path-optimum").count() == 1
 
@@ -487,8 +487,8 @@ def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_serve
         "t": int(view["t"]), "utility": view["utility"], "learner": None, "param": "deadline", "values": values})
     traces = page.evaluate("() => document.getElementById('sweep-plot').data.map(d => ({name: d.name, x: d.x, y: d.y}))")
     by_name = {t["name"]: t for t in traces}
-    assert by_name["greedy rollout"]["x"] == values
-    assert by_name["greedy rollout"]["y"] == pytest.approx([p["rollout_utility"] for p in api["points"]])
+    assert by_name["greedy policy"]["x"] == values
+    assert by_name["greedy policy"]["y"] == pytest.approx([p["policy_value"] for p in api["points"]])
     assert by_name["exact optimum"]["y"] == pytest.approx([p["optimum_value"] for p in api["points"]])
     missed = [p["value"] for p in api["points"] if p["attains"] is False]
     assert by_name["misses the optimum"]["x"] == missed
@@ -500,7 +500,7 @@ def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_serve
     with page.expect_download() as download:
         page.click("#sweep-csv")
     rows = Path(download.value.path()).read_text().splitlines()
-    assert rows[0].startswith("value,utility,learner,answered_by,greedy_action,rollout_utility,optimum_value")
+    assert rows[0].startswith("value,utility,learner,answered_by,greedy_action,policy_value,rollout_utility,optimum_value")
     assert len(rows) == 12 and [float(r.split(",")[0]) for r in rows[1:]] == values
     for fmt in ("png", "svg"):
         with page.expect_download() as download:

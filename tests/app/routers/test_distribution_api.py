@@ -43,6 +43,41 @@ def test_toy_start_matches_the_agent(client, agents):
     assert roll["utility"] == pytest.approx(float(np.prod(roll["return"])))
 
 
+# The toy by hand: after the first action everything is forced (s1 and s2 have one action), so the
+# greedy policy from s0 is worth exactly its first action's value: a0 -> (5, 3); a1 -> (11, 1) or
+# (1, 11), probability 0.5 each.
+TOY_HAND = {
+    "product": (15.0, 11.0),
+    "expr:r0": (5.0, 6.0),
+    "expr:r1": (3.0, 6.0),
+    "expr:r0 * r0": (25.0, 61.0),
+    "expr:-r0": (-5.0, -6.0),
+}
+
+
+@pytest.mark.parametrize("spec", sorted(TOY_HAND))
+def test_verdict_is_the_greedy_policys_exact_esr_not_one_outcome(client, spec):
+    """On the stochastic toy, `attains` compares the greedy policy's E[u] over both outcomes of the
+    gamble with the optimum; the most probable path's utility is one outcome's."""
+    body = post(client, "toy-product", state=[0], utility=spec).json()
+    hand = TOY_HAND[spec]
+    greedy = body["greedy_action"]
+    assert body["rollout"]["policy_value"] == pytest.approx(hand[greedy])
+    assert body["optimum"]["value"] == pytest.approx(max(hand))
+    assert body["attains"] is (hand[greedy] == max(hand))
+    if greedy == 1 and spec != "product":
+        # the path drawn ends on one side of the gamble: its utility is not the policy's
+        assert body["rollout"]["utility"] != pytest.approx(body["rollout"]["policy_value"])
+
+
+def test_verdict_on_a_deterministic_task_is_the_rollout(client):
+    for deadline in (15, 17, 19):
+        body = post(client, "dst-deadlines", state=[0, 0], utility=f"dst-debt:debt=20,deadline={deadline}").json()
+        roll = body["rollout"]
+        assert roll["policy_value"] == pytest.approx(roll["utility"])
+        assert body["attains"] is (abs(roll["utility"] - body["optimum"]["value"]) <= 1e-6 * max(1, abs(body["optimum"]["value"])))
+
+
 def test_include_probs(client, agents):
     body = post(client, "toy-product", state=[0], include_probs=True).json()
     dist = agents["toy-product"].return_distribution(np.int64(0), None, 0)
@@ -106,6 +141,7 @@ def test_terminal_state_has_no_decision_left(client):
     assert body["terminal"] is True
     assert body["rollout"]["steps"] == [] and body["rollout"]["utility"] == pytest.approx(11.0)
     assert body["optimum"]["first_action"] is None and body["optimum"]["value"] == pytest.approx(11.0)
+    assert body["rollout"]["policy_value"] == pytest.approx(11.0) and body["attains"] is True
 
 
 # --------------------------------------------------------------------------------------- bad input

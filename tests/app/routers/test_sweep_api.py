@@ -29,8 +29,21 @@ def test_every_point_is_what_the_distribution_endpoint_says(client):
         assert point["optimum_value"] == pytest.approx(one["optimum"]["value"])
         assert point["optimum_first_action"] == one["optimum"]["first_action"]
         assert point["optimum_return"] == pytest.approx(one["optimum"]["final_return"])
-        assert point["attains"] == (abs(one["rollout"]["utility"] - one["optimum"]["value"]) <= 1e-6 * max(1, abs(one["optimum"]["value"])))
+        assert point["policy_value"] == pytest.approx(one["rollout"]["policy_value"])
+        assert point["attains"] is one["attains"]
         assert point["caveats"] == one["caveats"]
+
+
+def test_stochastic_task_points_are_judged_by_the_policys_exact_esr(client):
+    """Toy, u = r0 + c r1: a0 is worth 5 + 3c, a1 (the gamble) 6 + 6c; each point's policy value is
+    its greedy first action's, and it attains the optimum exactly when that action is the better one."""
+    values = [-2.0, -0.5, 0.0, 1.0, 3.0]
+    sweep = post(client, "toy-product", state=[0], utility="expr:r0 + c * r1; c=0", param="c", values=values).json()
+    for c, point in zip(values, sweep["points"]):
+        hand = (5 + 3 * c, 6 + 6 * c)
+        assert point["policy_value"] == pytest.approx(hand[point["greedy_action"]])
+        assert point["optimum_value"] == pytest.approx(max(hand))
+        assert point["attains"] is (hand[point["greedy_action"]] == max(hand))
 
 
 def test_a_fixed_learner_answers_every_point(client):

@@ -51,6 +51,17 @@ def test_rollout_follows_the_agents_greedy_actions(app):
     assert len(steps) <= agent.task.horizon - 1
 
 
+def test_policy_value_gives_up_past_its_node_budget(app):
+    """The exact policy value walks the outcome tree; past ``max_nodes`` it answers None, not a guess."""
+    from app.services.distribution import LRU, greedy_policy_value, validate
+
+    entry = app.state.registry.get("toy-product")
+    u = mocdqn.utility("product", n_objectives=2)
+    q = validate(entry, [0], None, 0, u.to_json(), None)
+    assert greedy_policy_value(entry, q, u, 0, LRU(16), max_nodes=1) is None
+    assert greedy_policy_value(entry, q, u, 0, LRU(16)) in (pytest.approx(15.0), pytest.approx(11.0))
+
+
 def test_prefetched_decisions_equal_sequential_rollouts(app):
     """Walking all listed states in lockstep (batched) decides what one walk at a time decides."""
     from app.services.distribution import LRU, prefetch_decisions, rollout, validate
