@@ -183,6 +183,16 @@ class OptimumInfo(BaseModel):
     final_return: list[float]
 
 
+class UtilityMap(BaseModel):
+    """The utility over the heatmap's cells: u(accrued + gamma^t z) at each atom pair of the shown objectives."""
+
+    kind: Literal["exact", "conditional"] = Field(
+        description="exact: two objectives, one grid for every action; conditional: more objectives, per action "
+                    "E[u | the cell] under its distribution (null where it has no mass)")
+    grid: list[list[float | None]] | None = Field(None, description="kind exact: [n_i][n_j], rows = objective i")
+    per_action: list[list[list[float | None]]] | None = Field(None, description="kind conditional: [A][n_i][n_j]")
+
+
 class DistributionResponse(BaseModel):
     agent: str
     learner: int
@@ -203,6 +213,7 @@ class DistributionResponse(BaseModel):
     optimum: OptimumInfo
     attains: bool | None = Field(description="the greedy policy's exact ESR from here (rollout.policy_value) equals the "
                                              "optimum's value, to a relative 1e-6")
+    utility_map: UtilityMap
 
 
 class TimelineResponse(BaseModel):

@@ -24,25 +24,30 @@ def filename(payload: dict, ext: str) -> str:
 
 
 def to_csv(payload: dict) -> str:
-    """One row per action x atom of the shown pair, then expected return/utility rows per action,
-    then one row per caveat (a utility threshold the support cannot resolve)."""
+    """One row per action x atom of the shown pair (with the cell's utility, `utility_map`), then
+    expected return/utility rows per action, then one row per caveat (a utility threshold the support
+    cannot resolve)."""
     names = payload["objective_names"]
     i, j = payload["pair"]
     ax_i, ax_j = payload["axes"]
+    umap = payload["utility_map"]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["kind", "action", "name", names[i], names[j] if i != j else "", "probability"])
+    w.writerow(["kind", "action", "name", names[i], names[j] if i != j else "", "probability",
+                "utility" if umap["kind"] == "exact" else "utility_given_cell"])
+    number = lambda x: "" if x is None else repr(x)   # noqa: E731
     for a in payload["actions"]:
+        grid = umap["grid"] if umap["kind"] == "exact" else umap["per_action"][a["action"]]
         for r, x in enumerate(ax_i):
             for c, y in enumerate(ax_j):
-                w.writerow(["joint", a["action"], a["name"], repr(float(x)), repr(float(y)), repr(a["joint"][r][c])])
+                w.writerow(["joint", a["action"], a["name"], repr(float(x)), repr(float(y)), repr(a["joint"][r][c]),
+                            number(grid[r][c])])
     for a in payload["actions"]:
         for k, name in enumerate(names):
-            w.writerow(["expected_return", a["action"], a["name"], name, "", repr(a["expected_return"][k])])
-        w.writerow(["expected_utility", a["action"], a["name"], payload["utility_spec"], "",
-                    repr(a["expected_utility"]) if a["expected_utility"] is not None else ""])
+            w.writerow(["expected_return", a["action"], a["name"], name, "", repr(a["expected_return"][k]), ""])
+        w.writerow(["expected_utility", a["action"], a["name"], payload["utility_spec"], "", number(a["expected_utility"]), ""])
     for text in payload.get("caveats", []):
-        w.writerow(["caveat", "", "", text, "", ""])
+        w.writerow(["caveat", "", "", text, "", "", ""])
     return buf.getvalue()
 
 

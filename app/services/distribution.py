@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 import mocdqn
+from mocdqn.agent import translated_atoms
 from mocdqn.oracle import Oracle
 from mocdqn.utilities import UtilityError
 
@@ -272,6 +273,37 @@ def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, le
     return _finite(float(np.dot(leaves_p, values)))
 
 
+#: Cells of a d > 2 heatmap whose probability is below this get no conditional utility (null).
+CONDITIONAL_MIN_MASS = 1e-9
+
+
+def utility_map(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, pair: tuple[int, int]) -> dict:
+    """The utility over the heatmap's cells, u(G_acc + gamma^t z) at every atom pair of the shown objectives.
+
+    With two objectives (or one) that is exact and the same for every action: ``{"kind": "exact",
+    "grid": [n_i][n_j]}``. With more, a cell fixes only two of them: each action gets the conditional
+    expected utility E[u(G_acc + gamma^t Z) | Z_i = z_i, Z_j = z_j] under its own distribution (null where
+    it puts no mass), so that E[u] is the mass-weighted sum of its cells: ``{"kind": "conditional",
+    "per_action": [A][n_i][n_j]}``. Non-finite values (an expression's) are null.
+    """
+    support = dist.support
+    gamma = torch.as_tensor(np.asarray(task.gamma, dtype=np.float64)).reshape(-1).expand(support.n_objectives)
+    returns = translated_atoms(torch.as_tensor(dist.atoms, dtype=torch.float64),
+                               torch.as_tensor(dist.accrued, dtype=torch.float64)[None], torch.tensor([dist.t]), gamma)[0]
+    u = dist.utility(returns).numpy().astype(np.float64)                               # [K]
+    i, j = pair
+    clean = lambda grid: [[_finite(round(float(x), 9)) if np.isfinite(x) else None for x in row] for row in grid]  # noqa: E731
+    if support.n_objectives <= 2:
+        grid = u.reshape(support.n_atoms)
+        grid = grid[:, None] if support.n_objectives == 1 else np.transpose(grid, [i, j])
+        return {"kind": "exact", "grid": clean(grid), "per_action": None}
+    mass = support.marginal(dist.probs.astype(np.float64), [i, j])                     # [A, n_i, n_j]
+    weighted = support.marginal(dist.probs.astype(np.float64) * u[None, :], [i, j])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cond = np.where(mass > CONDITIONAL_MIN_MASS, weighted / mass, np.nan)
+    return {"kind": "conditional", "grid": None, "per_action": [clean(g) for g in cond]}
+
+
 def attains_optimum(policy_value: float | None, optimum_value: float | None) -> bool | None:
     """The verdict the page and the sweep show: the greedy policy's exact ESR equals the optimum's
     (relative tolerance 1e-6, far below any utility difference the shipped tasks have)."""
@@ -436,6 +468,7 @@ class DistributionService:
             "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
             "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
             "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
+            "utility_map": utility_map(dist, task, q.pair),
             "caveats": support_caveats(task, support, u, q),
         }
 

@@ -680,7 +680,7 @@ function renderHeatmaps(dist) {
     card.classList.toggle("greedy", a === dist.greedy_action);
     card.classList.toggle("illegal", action.legal === false);
     card.classList.toggle("chosen", a === app.view.action);
-    react(card.querySelector(".heatmap-plot"), plots.heatmapFigure(dist, a, { zmax, box }));
+    react(card.querySelector(".heatmap-plot"), plots.heatmapFigure(dist, a, { zmax, box, contours: $("utility-contours").checked }));
   });
 }
 
@@ -1068,6 +1068,7 @@ function wire() {
     }
     refresh();
   });
+  $("utility-contours").addEventListener("change", () => app.dist && !app.dist.error && renderHeatmaps(app.dist));
   $("sweep-form").addEventListener("submit", runSweep);
   $("sweep-param").addEventListener("change", renderSweepControls);
   $("sweep-param2").addEventListener("change", renderSweepControls);

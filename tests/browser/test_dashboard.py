@@ -132,6 +132,38 @@ def test_heatmap_per_action_with_labelled_axes_and_colour_bar(page, live_server)
     assert_no_console_errors(page)
 
 
+def test_utility_contours_are_the_apis_utility_map_and_follow_an_edit(page, live_server):
+    """Each legal action's heatmap carries the utility's level lines, whose grid is the API's
+    utility_map; editing the deadline moves them; the toggle takes them off and puts them back."""
+    token = open_dashboard(page, live_server)
+
+    def contours():
+        return page.evaluate("""() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map(
+            (p) => (p.data || []).filter((d) => d.type === 'contour').map((d) => d.z))""")
+
+    api = api_distribution(live_server, shown_view(page))
+    assert api["utility_map"]["kind"] == "exact"
+    drawn = contours()
+    for action, lines in zip(api["actions"], drawn):
+        assert lines == ([api["utility_map"]["grid"]] if action["legal"] else [])
+    assert page.locator("#heatmaps .heatmap-card .contourlayer path").count() > 0
+
+    page.locator('#utility-form input.param-number[data-param="deadline"]').fill("16")
+    token = wait_update(page, token)
+    edited = api_distribution(live_server, shown_view(page))
+    assert edited["utility_map"]["grid"] != api["utility_map"]["grid"]
+    assert contours()[0] == [edited["utility_map"]["grid"]]
+    # hovering a cell reads its utility: the heatmap's customdata is the same grid
+    custom = page.evaluate("() => document.querySelector('#heatmaps .heatmap-plot').data[0].customdata")
+    assert custom == edited["utility_map"]["grid"]
+
+    page.uncheck("#utility-contours")
+    assert contours() == [[] for _ in edited["actions"]]
+    page.check("#utility-contours")
+    assert contours()[0] == [edited["utility_map"]["grid"]]
+    assert_no_console_errors(page)
+
+
 def test_deadline_edit_updates_greedy_action_and_path_as_the_api_says(page, live_server, artifacts_dir):
     token = open_dashboard(page, live_server)
     view = shown_view(page)
@@ -426,6 +458,18 @@ def test_plot_builders_on_a_worked_example(page, live_server):
             compositeTitles: composite.layout.annotations.map((a) => a.text),
             cmax: composite.layout.coloraxis.cmax,
             atoms: p.atomValues(dist.support),
+            // a far penalty (-100), however many cells it covers, must not take every level; a 1-2-5 step
+            levels: p.contourLevels([...Array(30).fill(-100), ...Array.from({length: 40}, (_, k) => -5 + k * 0.25)]),
+            even: p.contourLevels([0, 1, 2, 3, 4, 5, 6]),
+            flat: p.contourLevels([3, 3, 3]),
+            withMap: (() => {
+                const grid = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
+                const d = {...dist, utility_map: {kind: 'exact', grid, per_action: null}};
+                const f = p.heatmapFigure(d, 0, {contours: true});
+                const off = p.heatmapFigure(d, 0, {});
+                return {types: f.data.map((t) => t.type), z: f.data[1].z, custom: f.data[0].customdata,
+                        hover: f.data[0].hovertemplate, offTypes: off.data.map((t) => t.type)};
+            })(),
         };
     }""")
     assert out["box"] == [[0, 2], [0, 3]]
@@ -440,6 +484,13 @@ def test_plot_builders_on_a_worked_example(page, live_server):
     assert "E[u] = 2.5" in out["compositeTitles"][0] and "greedy" in out["compositeTitles"][1]
     assert out["cmax"] == 1
     assert out["atoms"] == [[0, 10, 20], [0, 1, 2, 3]]
+    assert out["levels"] == {"start": -4, "end": 4, "size": 2}
+    assert out["flat"] is None
+    assert out["even"] == {"start": 0, "end": 6, "size": 1}
+    grid = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]]
+    assert out["withMap"]["types"] == ["heatmap", "contour", "scatter"] and out["withMap"]["z"] == grid
+    assert out["withMap"]["custom"] == grid and "u = %{customdata" in out["withMap"]["hover"]
+    assert out["withMap"]["offTypes"] == ["heatmap", "scatter"]
 
 
 def test_threshold_sliders_follow_the_support_and_values_beyond_it_are_flagged(page, live_server):

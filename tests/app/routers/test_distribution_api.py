@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 import mocdqn
 
@@ -76,6 +77,44 @@ def test_verdict_on_a_deterministic_task_is_the_rollout(client):
         roll = body["rollout"]
         assert roll["policy_value"] == pytest.approx(roll["utility"])
         assert body["attains"] is (abs(roll["utility"] - body["optimum"]["value"]) <= 1e-6 * max(1, abs(body["optimum"]["value"])))
+
+
+@pytest.mark.parametrize("pair", [[0, 1], [1, 0]])
+def test_utility_map_is_the_utility_at_every_cell(client, pair):
+    """Two objectives: the map is u(accrued + gamma^t z) at each cell (rows = the pair's first), and
+    each action's E[u] is its joint heatmap weighted by it."""
+    utility = "dst-debt:debt=20,deadline=17"
+    body = post(client, "dst-deadlines", state=[1, 1], accrued=[0.0, -2.0], t=2, utility=utility, objectives=pair).json()
+    umap = body["utility_map"]
+    assert umap["kind"] == "exact" and umap["per_action"] is None
+    u = mocdqn.utility(utility, n_objectives=2)
+    ys, xs = body["axes"]
+    want = np.empty((len(ys), len(xs)))
+    for r, y in enumerate(ys):
+        for c, x in enumerate(xs):
+            z = np.zeros(2)
+            z[pair[0]], z[pair[1]] = y, x
+            want[r, c] = float(u(torch.as_tensor(np.array([0.0, -2.0]) + z, dtype=torch.float64)))   # gamma = 1
+    assert np.allclose(umap["grid"], want)
+    for action in body["actions"]:
+        if action["legal"]:
+            assert float(np.sum(np.asarray(action["joint"]) * want)) == pytest.approx(action["expected_utility"], abs=1e-3)
+
+
+def test_utility_map_with_three_objectives_is_conditional_per_action(client):
+    """Three objectives: per action E[u | the cell's two returns]; null where the action has no mass;
+    summing mass x conditional utility gives back the action's E[u]."""
+    body = post(client, "fruit-tree-3-product", state=[0, 0], objectives=[0, 2]).json()
+    umap = body["utility_map"]
+    assert umap["kind"] == "conditional" and umap["grid"] is None
+    assert len(umap["per_action"]) == len(body["actions"])
+    for action, cond in zip(body["actions"], umap["per_action"]):
+        joint = np.asarray(action["joint"])
+        cond = np.asarray([[np.nan if x is None else x for x in row] for row in cond])
+        assert cond.shape == joint.shape
+        assert np.all(np.isnan(cond[joint == 0]))
+        total = float(np.nansum(np.where(np.isnan(cond), 0.0, cond) * joint))
+        assert total == pytest.approx(action["expected_utility"], rel=1e-3, abs=1e-4)
 
 
 def test_include_probs(client, agents):

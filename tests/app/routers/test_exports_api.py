@@ -24,13 +24,14 @@ def test_csv_export_rows(client):
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
     assert r.headers["content-disposition"].endswith('.csv"')
     rows = list(csv.reader(io.StringIO(r.text)))
-    assert rows[0] == ["kind", "action", "name", "treasure", "time", "probability"]
+    assert rows[0] == ["kind", "action", "name", "treasure", "time", "probability", "utility"]
     joint = [row for row in rows[1:] if row[0] == "joint"]
     assert len(joint) == 4 * 25 * 51
     for row in joint[:: 97]:
-        a, x, y, p = int(row[1]), float(row[3]), float(row[4]), float(row[5])
+        a, x, y, p, u = int(row[1]), float(row[3]), float(row[4]), float(row[5]), float(row[6])
         i, j = shown["axes"][0].index(x), shown["axes"][1].index(y)
         assert p == shown["actions"][a]["joint"][i][j]
+        assert u == shown["utility_map"]["grid"][i][j]
         assert row[2] == shown["action_names"][a]
     assert [row[3] for row in rows if row[0] == "caveat"] == shown["caveats"]
     eu = {int(row[1]): float(row[5]) for row in rows if row[0] == "expected_utility"}
@@ -39,6 +40,18 @@ def test_csv_export_rows(client):
     assert len(er) == 8
     for a, name, value in er:
         assert value == shown["actions"][a]["expected_return"][shown["objective_names"].index(name)]
+
+
+def test_csv_export_of_three_objectives_has_the_conditional_utility(client):
+    body = {"state": [0, 0], "objectives": [0, 2]}
+    shown = client.post("/api/agents/fruit-tree-3-product/distribution", json=body).json()
+    rows = list(csv.reader(io.StringIO(client.post("/api/agents/fruit-tree-3-product/export?format=csv", json=body).text)))
+    assert rows[0][-1] == "utility_given_cell"
+    joint = [row for row in rows[1:] if row[0] == "joint"]
+    for row in joint:
+        a, i, j = int(row[1]), shown["axes"][0].index(float(row[3])), shown["axes"][1].index(float(row[4]))
+        want = shown["utility_map"]["per_action"][a][i][j]
+        assert (row[6] == "") if want is None else (float(row[6]) == want)
 
 
 def test_export_bad_format_and_bad_body(client, client_error):
