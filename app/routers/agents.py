@@ -1,4 +1,4 @@
-"""Agents: list, load a checkpoint, states/layout, distribution, parameter sweep, timeline."""
+"""Agents: list, load a checkpoint, states/layout, distribution, policy map, parameter sweep, timeline."""
 from __future__ import annotations
 
 from fastapi import APIRouter, Query
@@ -10,6 +10,8 @@ from ..schemas import (
     DistributionRequest,
     DistributionResponse,
     LoadRequest,
+    PolicyRequest,
+    PolicyResponse,
     StatesResponse,
     SweepRequest,
     SweepResponse,
@@ -47,6 +49,16 @@ def distribution_payload(entry, body: DistributionRequest, service) -> dict:
 def get_distribution(body: DistributionRequest, entry: AgentDep, service: DistributionsDep) -> JSONResponse:
     # JSONResponse directly: FastAPI's jsonable_encoder would walk every probability again
     return JSONResponse(distribution_payload(entry, body, service))
+
+
+@router.post("/{agent_id}/policy", response_model=PolicyResponse)
+def policy(body: PolicyRequest, entry: AgentDep, service: DistributionsDep):
+    """The greedy action at every listed state (with the listing's accrued and t) against the exact
+    oracle's action values there: where the agent decides optimally under the utility, and what each
+    other decision loses."""
+    first = layout.states_listing(entry)["states"][0]
+    distribution.validate(entry, first["state"], first["accrued"], first["t"], body.utility, body.learner)
+    return distribution.policy_map(service, entry, body.utility, body.learner)
 
 
 @router.post("/{agent_id}/sweep", response_model=SweepResponse)

@@ -97,6 +97,16 @@ class OracleCache:
                 self.oracles.put((recipe, ukey), hit)
             return hit
 
+    def action_values(self, task: mocdqn.Task, utility: mocdqn.Utility, state, accrued, t: int) -> np.ndarray:
+        """float64 [A]: the exact ESR of each action, then acting optimally (the oracle's memo is shared
+        with `optimum`, so states the start's solve reached cost a look-up)."""
+        oracle, lock = self._oracle(recipe_key(task), json.dumps(utility.to_json(), sort_keys=True))
+        with lock:
+            try:
+                return oracle.action_values(tuple(state), list(map(float, accrued)), int(t))
+            except (IndexError, ValueError, ArithmeticError, RuntimeError) as e:
+                raise not_solvable(utility, e) from None
+
     def optimum(self, task: mocdqn.Task, utility: mocdqn.Utility, state, accrued, t: int) -> mocdqn.oracle.Optimum:
         recipe = recipe_key(task)
         ukey = json.dumps(utility.to_json(), sort_keys=True)
@@ -471,6 +481,47 @@ class DistributionService:
             "utility_map": utility_map(dist, task, q.pair),
             "caveats": support_caveats(task, support, u, q),
         }
+
+
+def policy_map(service: DistributionService, entry: AgentEntry, utility, learner: int | None) -> dict:
+    """The greedy action at every non-terminal listed state (with the listing's accrued and t), next to
+    the oracle's exact action values there: which states the agent decides optimally under ``utility``,
+    and how much each other decision loses (regret = max_a Q*(a) - Q*(greedy), Q* the exact ESR of
+    taking the action and acting optimally after). One network pass for all states."""
+    agent, task = entry.agent, entry.agent.task
+    rows = [r for r in states_listing(entry)["states"] if not r["terminal"]]
+    start = next(r for r in rows if r["id"] == states_listing(entry)["start"]) if rows else None
+    # who answers (the trained, the nearest or a re-scalarised learner), resolved as /distribution does
+    first = start or rows[0]
+    dist = service.learned(entry, Query(tuple(first["state"]), np.asarray(first["accrued"], dtype=np.float64),
+                                        int(first["t"]), utility, learner, (0, 0)))
+    u, idx = dist.utility, dist.learner
+    obs = np.stack([np.asarray(task.observation(tuple(r["state"]))) for r in rows])
+    acc = np.asarray([r["accrued"] for r in rows], dtype=np.float64)
+    ts = np.asarray([r["t"] for r in rows])
+    with entry.lock, torch.inference_mode():
+        scores = agent.scores(obs, acc, ts, utilities=[u], learner=idx)                  # [B, A], illegal -inf
+    greedy = torch.argmax(scores, dim=1).tolist()
+    legal = torch.isfinite(scores).numpy()
+    # solve once from the start: the listed states' nodes are then in the oracle's memo
+    service.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
+    out = []
+    for r, a, ok in zip(rows, greedy, legal):
+        q = service.oracles.action_values(task, u, tuple(r["state"]), r["accrued"], r["t"])
+        q = np.where(ok, q, -np.inf)
+        best = float(q.max())
+        tol = 1e-6 * max(1.0, abs(best))
+        regret = best - float(q[a])
+        out.append({"id": r["id"], "state": r["state"], "accrued": r["accrued"], "t": r["t"], "greedy_action": int(a),
+                    "optimal_actions": [int(b) for b in np.flatnonzero(q >= best - tol)],
+                    "action_values": [_finite(x) for x in q], "regret": max(0.0, regret) if regret > tol else 0.0,
+                    "optimal": bool(regret <= tol)})
+    worst = max(out, key=lambda x: x["regret"], default=None)
+    return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
+            "action_names": list(task.action_names), "states": out,
+            "summary": {"states": len(out), "optimal": sum(x["optimal"] for x in out),
+                        "worst_regret": worst["regret"] if worst else 0.0,
+                        "worst_state": worst["id"] if worst and worst["regret"] > 0 else None}}
 
 
 def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mocdqn.Utility, value: float,

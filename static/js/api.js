@@ -51,6 +51,7 @@ export const loadAgent = (path) => request("POST", "/api/agents/load", { path })
 export const getStates = (agentId) => request("GET", `/api/agents/${enc(agentId)}/states`);
 export const postDistribution = (agentId, body) => request("POST", `/api/agents/${enc(agentId)}/distribution`, body);
 export const postSweep = (agentId, body) => request("POST", `/api/agents/${enc(agentId)}/sweep`, body);
+export const postPolicy = (agentId, body) => request("POST", `/api/agents/${enc(agentId)}/policy`, body);
 export const postView3d = (body) => request("POST", "/api/view3d", body);
 export const startRun = (body) => request("POST", "/api/runs", body);
 export const getRuns = () => request("GET", "/api/runs");

@@ -84,6 +84,7 @@ export class EnvView {
     this.pathLayer = el("g", { class: "paths" }, this.svg);
     // On graphs and trees the nodes (and their labels) sit above the paths; on the grid paths go over cells.
     if (layout.kind !== "grid") for (const node of [...this.svg.querySelectorAll("g.node")]) this.svg.appendChild(node);
+    this.policyLayer = el("g", { class: "policy" }, this.svg);
     this.markerLayer = el("g", { class: "markers" }, this.svg);
     this.addArrowDefs();
     if (this.selected) this.setSelected(this.selected);
@@ -220,6 +221,37 @@ export class EnvView {
     if (pos && this.markerLayer) {
       const r = this.layout.kind === "grid" ? CELL / 2 - 2 : this.layout.kind === "tree" ? 7 : 22;
       el("circle", { cx: pos[0], cy: pos[1], r, class: "selected-ring" }, this.markerLayer);
+    }
+  }
+
+  /**
+   * The policy map (POST /policy rows): per state, the greedy action, green where the oracle calls it
+   * optimal and red (with the regret) where not; on the grid as the action's arrow in the cell, on
+   * graphs and trees as a ring. null clears it.
+   */
+  setPolicy(rows, actionNames) {
+    if (!this.policyLayer) return;
+    this.policyLayer.replaceChildren();
+    if (!rows) return;
+    const glyph = { up: "↑", down: "↓", left: "←", right: "→" };
+    for (const row of rows) {
+      const pos = this.positions.get(row.id);
+      if (!pos) continue;
+      const kind = row.optimal ? "ok" : "miss";
+      const greedy = actionNames[row.greedy_action] ?? `a${row.greedy_action}`;
+      const best = row.optimal_actions.map((a) => actionNames[a] ?? `a${a}`).join(" or ");
+      const text = row.optimal ? `${row.id}: greedy ${greedy} is optimal` : `${row.id}: greedy ${greedy}, optimal ${best} (regret ${Number(row.regret.toPrecision(3))})`;
+      let mark;
+      if (this.layout.kind === "grid") {
+        mark = el("text", { x: pos[0] + CELL / 2 - 7, y: pos[1] + CELL / 2 - 3, class: `policy-mark ${kind}` }, this.policyLayer);
+        mark.textContent = glyph[greedy] ?? greedy.slice(0, 1);
+      } else {
+        const r = this.layout.kind === "tree" ? (this.layout.nodes.length > 100 ? 5 : 9) : 23;
+        mark = el("circle", { cx: pos[0], cy: pos[1], r, class: `policy-ring ${kind}` }, this.policyLayer);
+      }
+      mark.dataset.state = row.id;
+      mark.dataset.optimal = String(row.optimal);
+      title(mark, text);
     }
   }
 

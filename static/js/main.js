@@ -27,6 +27,7 @@ const app = {
   timer: null,
   run: null, // {id, evaluations, close}
   sweep: null, // {sweep (POST /sweep response), key (sweepKey when it ran), param}
+  policy: null, // {key ([agent, utility, learner]), map (POST /policy response, null while in flight)}
 };
 
 // ---------------------------------------------------------------- messages
@@ -228,6 +229,47 @@ function renderUtility() {
   app.utilityForm.render(u, app.agent.objectives, utilityPresets(), app.agent.support);
   $("utility-spec").value = toCompact(u);
   renderSweepControls();
+}
+
+// ---------------------------------------------------------------- policy map
+
+/** With "policy map" on: the greedy action at every listed state against the oracle (POST /policy),
+ * fetched again only when the agent, utility or learner changed. */
+async function refreshPolicy() {
+  if (!$("policy-map").checked || !app.agent) {
+    app.policy = null;
+    app.envView.setPolicy(null);
+    const summary = $("policy-summary");
+    summary.textContent = summary.dataset.hint ??= summary.textContent;
+    delete summary.dataset.optimal;
+    return;
+  }
+  $("policy-summary").dataset.hint ??= $("policy-summary").textContent;
+  const body = { utility: app.view.utility, learner: app.view.learner ?? null };
+  const key = JSON.stringify([app.agent.id, body]);
+  if (app.policy?.key === key) {
+    if (app.policy.map) app.envView.setPolicy(app.policy.map.states, app.policy.map.action_names);
+    return;   // drawn, or on its way
+  }
+  app.policy = { key, map: null };
+  let map;
+  try {
+    map = await api.postPolicy(app.agent.id, body);
+  } catch (error) {
+    if (app.policy?.key === key) app.policy = null;   // asked again on the next refresh
+    showError(error, "policy map", "policy");
+    return;
+  }
+  if (app.policy?.key !== key) return;   // the view moved on meanwhile
+  clearMessage("policy");
+  app.policy.map = map;
+  app.envView.setPolicy(map.states, map.action_names);
+  const { states, optimal, worst_regret: worst, worst_state: where } = map.summary;
+  const summary = $("policy-summary");
+  summary.dataset.optimal = String(optimal);
+  summary.dataset.states = String(states);
+  summary.textContent = `Greedy action optimal at ${optimal} of ${states} states (each with its listed accrued return and time)` +
+    (where ? `; the largest regret, ${plots.fmt(worst)}, at ${where}.` : ".");
 }
 
 // ---------------------------------------------------------------- parameter sweep
@@ -510,6 +552,7 @@ async function fetchAndRender() {
   renderDistribution();
   renderCompare();
   renderSweep();
+  refreshPolicy();
   update3d();
   app.observe3d?.();
   if (!app.pending) {
@@ -1067,6 +1110,12 @@ function wire() {
       app.view.compare = { agent: value.slice(0, colon), learner: learner === "" ? null : Number(learner) };
     }
     refresh();
+  });
+  $("policy-map").checked = Boolean(app.view.policy);
+  $("policy-map").addEventListener("change", () => {
+    app.view.policy = $("policy-map").checked;
+    writeViewToUrl(app.view);
+    refreshPolicy();
   });
   $("utility-contours").addEventListener("change", () => app.dist && !app.dist.error && renderHeatmaps(app.dist));
   $("sweep-form").addEventListener("submit", runSweep);

@@ -15,6 +15,7 @@ export function emptyView() {
     action: null,
     compare: null, // {agent, learner}
     sweep: null, // {param, from, to, n, param2, from2, to2, n2}: the parameter sweep last run (param2 null: a line)
+    policy: false, // the policy map drawn on the environment
   };
 }
 
@@ -167,6 +168,7 @@ export function viewFromQuery(search) {
     view.compare = { agent, learner };
   }
   view.sweep = parseSweep(q);
+  view.policy = q.get("policy") === "1";
   return view;
 }
 
@@ -185,6 +187,7 @@ export function queryFromView(view) {
     const learner = view.compare.learner === null || view.compare.learner === undefined ? "" : view.compare.learner;
     q.set("compare", `${view.compare.agent}:${learner}`);
   }
+  if (view.policy) q.set("policy", "1");
   const sweep = view.sweep;
   if (sweep && sweep.param) {
     q.set("sweep", [sweep.param, formatNumber(sweep.from), formatNumber(sweep.to), sweep.n].join(":"));

@@ -164,6 +164,41 @@ def test_utility_contours_are_the_apis_utility_map_and_follow_an_edit(page, live
     assert_no_console_errors(page)
 
 
+def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(page, live_server):
+    """The policy map: one mark per listed state, green where POST /policy calls the greedy action
+    optimal, red where not; an edited deadline asks again; it is part of the link."""
+    token = open_dashboard(page, live_server)
+    with page.expect_response(lambda r: r.url.endswith("/policy")) as response:
+        page.check("#policy-map")
+    api = response.value.json()
+    assert response.value.request.post_data_json["utility"] == api_distribution(live_server, shown_view(page))["utility"]
+    page.wait_for_selector("#policy-summary[data-optimal]")
+
+    def marks():
+        return page.evaluate("""() => Object.fromEntries([...document.querySelectorAll('#env-view .policy [data-state]')]
+            .map((m) => [m.dataset.state, m.dataset.optimal === 'true']))""")
+
+    assert marks() == {row["id"]: row["optimal"] for row in api["states"]}
+    summary = api["summary"]
+    assert f"optimal at {summary['optimal']} of {summary['states']} states" in page.inner_text("#policy-summary")
+    assert "policy=1" in page.url
+
+    with page.expect_response(lambda r: r.url.endswith("/policy")) as response:
+        page.locator('#utility-form input.param-number[data-param="deadline"]').fill("16")
+        token = wait_update(page, token)
+    edited = response.value.json()
+    assert "deadline=16" in edited["utility_spec"]
+    page.wait_for_function(f"() => document.getElementById('policy-summary').dataset.optimal === '{edited['summary']['optimal']}'")
+    assert marks() == {row["id"]: row["optimal"] for row in edited["states"]}
+
+    page.reload()
+    page.wait_for_selector("#policy-summary[data-optimal]")
+    assert page.is_checked("#policy-map") and marks() == {row["id"]: row["optimal"] for row in edited["states"]}
+    page.uncheck("#policy-map")
+    assert marks() == {} and "policy=1" not in page.url
+    assert_no_console_errors(page)
+
+
 def test_deadline_edit_updates_greedy_action_and_path_as_the_api_says(page, live_server, artifacts_dir):
     token = open_dashboard(page, live_server)
     view = shown_view(page)
@@ -391,7 +426,8 @@ def test_view_state_codec_round_trips(page, live_server):
         const out = [];
         utilities.forEach((utility, i) => {
             const view = {...s.emptyView(), agent: 'a', learner: 3, state: '2,1', accrued: [8.2, -2], t: 3,
-                          pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}, sweep: sweeps[i % 3]};
+                          pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}, sweep: sweeps[i % 3],
+                          policy: i % 2 === 1};
             out.push([view, s.viewFromQuery(s.queryFromView(view))]);
         });
         // malformed sweeps are dropped, not thrown: too many values, not a number, a second axis repeating the first
