@@ -5,7 +5,7 @@ import * as plots from "./plots.js";
 import { EnvView, pathFromSteps, stateKey, successor } from "./envview.js";
 import { UtilityForm, sliderRange } from "./utilform.js";
 import { normaliseUtility, parseCompact, toCompact, viewFromQuery, writeViewToUrl } from "./state.js";
-import { downloadBlob, downloadPlot, safeName } from "./download.js";
+import { downloadBlob, downloadPlot, downloadSvg, safeName } from "./download.js";
 
 const $ = (id) => document.getElementById(id);
 const DEBOUNCE_MS = 150;
@@ -239,6 +239,7 @@ async function refreshPolicy() {
   if (!$("policy-map").checked || !app.agent) {
     app.policy = null;
     app.envView.setPolicy(null);
+    $("policy-csv").disabled = true;
     const summary = $("policy-summary");
     summary.textContent = summary.dataset.hint ??= summary.textContent;
     delete summary.dataset.optimal;
@@ -264,12 +265,20 @@ async function refreshPolicy() {
   clearMessage("policy");
   app.policy.map = map;
   app.envView.setPolicy(map.states, map.action_names);
+  $("policy-csv").disabled = false;
   const { states, optimal, worst_regret: worst, worst_state: where } = map.summary;
   const summary = $("policy-summary");
   summary.dataset.optimal = String(optimal);
   summary.dataset.states = String(states);
   summary.textContent = `Greedy action optimal at ${optimal} of ${states} states (each with its listed accrued return and time)` +
     (where ? `; the largest regret, ${plots.fmt(worst)}, at ${where}.` : ".");
+}
+
+function exportPolicyCsv() {
+  const map = app.policy?.map;
+  if (!map) return;
+  const name = safeName(`${app.agent.id}-policy-${map.utility_spec}`);
+  downloadBlob(new Blob([plots.policyCsv(map)], { type: "text/csv" }), `${name}.csv`);
 }
 
 // ---------------------------------------------------------------- parameter sweep
@@ -1111,6 +1120,15 @@ function wire() {
     }
     refresh();
   });
+  for (const button of document.querySelectorAll("#env-export button")) {
+    button.addEventListener("click", () => {
+      const svg = $("env-view").querySelector("svg");
+      if (!svg) return;
+      const name = safeName(`${app.agent?.id || "mocdqn"}-environment-${app.view.state || ""}${app.policy?.map ? "-policy" : ""}`);
+      downloadSvg(svg, button.dataset.export, { scale: pngScale(), filename: name }).catch((error) => showError(error, "export"));
+    });
+  }
+  $("policy-csv").addEventListener("click", exportPolicyCsv);
   $("policy-map").checked = Boolean(app.view.policy);
   $("policy-map").addEventListener("change", () => {
     app.view.policy = $("policy-map").checked;

@@ -659,3 +659,13 @@ export function sweepCsv(sweep) {
     p.caveats.join(" | ")]);
   return [header, ...rows].map((row) => row.map(quote).join(",")).join("\n") + "\n";
 }
+
+/** The policy map as CSV (POST /policy): per state its conditioning, greedy and optimal actions, regret, Q*. */
+export function policyCsv(map) {
+  const names = map.action_names;
+  const header = ["state", "accrued", "t", "greedy_action", "optimal", "optimal_actions", "regret", ...names.map((n) => `q_${n}`)];
+  const quote = (x) => (/[",\n]/.test(String(x)) ? `"${String(x).replaceAll('"', '""')}"` : String(x));
+  const rows = map.states.map((s) => [s.id, s.accrued.join(" "), s.t, names[s.greedy_action], s.optimal,
+    s.optimal_actions.map((a) => names[a]).join(" "), s.regret, ...s.action_values.map((v) => v ?? "")]);
+  return [header, ...rows].map((row) => row.map(quote).join(",")).join("\n") + "\n";
+}

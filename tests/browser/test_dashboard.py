@@ -5,6 +5,8 @@ download, reload) and ends by asserting that the page logged no console error.
 """
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 import shutil
@@ -190,6 +192,29 @@ def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(pag
     assert "deadline=16" in edited["utility_spec"]
     page.wait_for_function(f"() => document.getElementById('policy-summary').dataset.optimal === '{edited['summary']['optimal']}'")
     assert marks() == {row["id"]: row["optimal"] for row in edited["states"]}
+
+    with page.expect_download() as download:
+        page.click("#policy-csv")
+    rows = list(csv.reader(io.StringIO(Path(download.value.path()).read_text())))
+    assert rows[0][:7] == ["state", "accrued", "t", "greedy_action", "optimal", "optimal_actions", "regret"]
+    assert rows[0][7:] == [f"q_{n}" for n in edited["action_names"]]
+    assert [r[0] for r in rows[1:]] == [row["id"] for row in edited["states"]]
+    assert [r[4] for r in rows[1:]] == [str(row["optimal"]).lower() for row in edited["states"]]
+    assert [float(r[6]) for r in rows[1:]] == pytest.approx([row["regret"] for row in edited["states"]])
+    # the environment view, paths and policy marks included, as stand-alone SVG and as PNG
+    with page.expect_download() as download:
+        page.click('#env-export button[data-export="svg"]')
+    svg = Path(download.value.path()).read_text()
+    assert download.value.suggested_filename.endswith("-policy.svg")
+    root = ET.fromstring(svg)
+    assert root.tag.endswith("svg") and "class=" not in svg
+    marks_in_file = [n for n in root.iter() if n.get("data-state") and n.get("data-optimal")]
+    assert len(marks_in_file) == len(edited["states"])
+    assert all(("rgb(21, 128, 61)" if n.get("data-optimal") == "true" else "rgb(220, 38, 38)") in n.get("style") for n in marks_in_file)
+    with page.expect_download() as download:
+        page.click('#env-export button[data-export="png"]')
+    png = Path(download.value.path()).read_bytes()
+    assert png.startswith(PNG_SIGNATURE) and png_size(png)[0] > 300
 
     page.reload()
     page.wait_for_selector("#policy-summary[data-optimal]")
