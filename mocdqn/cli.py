@@ -524,9 +524,11 @@ def cmd_reproduce(args) -> int:
 
     n_stored = sum(load_result(out, s) is not None for s in specs)
     print(f"reproduce {args.experiment}{' --quick' if args.quick else ''}: {len(specs)} runs "
-          f"({n_stored} already stored in {out}), {jobs} at a time on the {args.backend} backend", flush=True)
+          f"({n_stored} already stored in {out}), "
+          + (f"one per CPU of the Ray cluster at {args.address}" if args.address else f"{jobs} at a time on the {args.backend} backend"),
+          flush=True)
     drain = None
-    if args.backend == "local" and hasattr(signal, "SIGUSR1"):
+    if hasattr(signal, "SIGUSR1"):
         # kill -USR1 <pid>: finish the runs in flight, start no more (a session or a batch slot ends soon)
         drain = threading.Event()
 

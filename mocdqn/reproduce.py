@@ -334,7 +334,15 @@ def _local_backend(specs: list[RunSpec], jobs: int, drain: threading.Event | Non
             signal.signal(signal.SIGTERM, previous)
 
 
-def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
+def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None, drain: threading.Event | None = None
+                 ) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
+    """Run ``specs`` as Ray tasks of one CPU each, on a local instance of ``jobs`` CPUs or the
+    cluster at ``address``.
+
+    As many runs are in flight as there are CPUs (``jobs``, or the cluster's when larger), and the
+    next is submitted as one finishes: once ``drain`` is set no further run starts, as on the local
+    backend, and the ones in flight finish and are yielded.
+    """
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the extra
@@ -349,15 +357,29 @@ def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None) -> Genera
     try:
         # one CPU per run: the run itself uses one torch thread
         remote = ray.remote(num_cpus=1, max_retries=0)(execute)
-        pending = {remote.remote(s.to_json()): s for s in specs}
+        drain = drain if drain is not None else threading.Event()
+        capacity = max(jobs, int(ray.cluster_resources().get("CPU", jobs))) if address else jobs
+        waiting = iter(specs)
+        pending: dict = {}
+
+        def fill() -> None:
+            while len(pending) < capacity and not drain.is_set():
+                s = next(waiting, None)
+                if s is None:
+                    return
+                pending[remote.remote(s.to_json())] = s
+
+        fill()
         while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            ref = done[0]
-            s = pending.pop(ref)
-            try:
-                yield s, ray.get(ref)
-            except Exception as exc:  # noqa: BLE001
-                yield s, exc
+            # wake up now and then: a drain requested meanwhile must stop the next submission
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+            for ref in done:
+                s = pending.pop(ref)
+                try:
+                    yield s, ray.get(ref)
+                except Exception as exc:  # noqa: BLE001
+                    yield s, exc
+            fill()
     finally:
         if started:
             ray.shutdown()
@@ -368,7 +390,7 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
               write_reports: bool = True, drain: threading.Event | None = None) -> SweepReport:
     """Run every spec without a stored result, store each result as it arrives, then write reports.
 
-    ``drain`` (local backend): once set, no further run starts; the runs in flight finish and
+    ``drain`` (either backend): once set, no further run starts; the runs in flight finish and
     are stored, and the report lists the rest as ``not_started`` (the next call runs them).
     """
     if backend not in BACKENDS:
@@ -383,9 +405,7 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
     todo = [s for s in specs if load_result(out, s) is None]
     skipped = [s.run_id for s in specs if s not in todo]
     executed, failed = [], {}
-    if drain is not None and backend != "local":
-        raise ReproduceError("drain: only the local backend can drain (a Ray sweep is stopped with Ctrl-C)")
-    stream = _local_backend(todo, jobs, drain) if backend == "local" else _ray_backend(todo, jobs, address)
+    stream = _local_backend(todo, jobs, drain) if backend == "local" else _ray_backend(todo, jobs, address, drain)
     try:
         for spec, res in stream:
             if isinstance(res, BaseException):

@@ -32,3 +32,18 @@ def test_ray_sweep_matches_the_local_sweep(tmp_path):
     for s in specs:  # seeded runs on one torch thread: the same numbers wherever they ran
         assert _content(result_path(tmp_path / "local", s)) == _content(result_path(tmp_path / "ray", s))
     assert (tmp_path / "ray" / "fig3a" / "curves.csv").read_text() == (tmp_path / "local" / "fig3a" / "curves.csv").read_text()
+
+
+def test_a_drained_ray_sweep_finishes_the_runs_in_flight_and_starts_no_more(tmp_path):
+    import threading
+
+    specs = [RunSpec("fig3a", "nsw-q", "toy", ("product",), 50, seed, 50, 5) for seed in range(5)]
+    drain = threading.Event()
+    rep = run_sweep(specs, tmp_path, jobs=2, backend="ray", drain=drain, write_reports=False,
+                    on_result=lambda spec, res: drain.set())          # drain once the first run is stored
+    assert not ray.is_initialized()
+    # the first run and the one in flight beside it; nothing after
+    assert 1 <= len(rep.executed) <= 2 and not rep.failed
+    assert sorted(rep.executed + rep.not_started) == sorted(s.run_id for s in specs)
+    again = run_sweep(specs, tmp_path, jobs=2, backend="ray", write_reports=False)
+    assert sorted(again.executed) == sorted(rep.not_started) and again.not_started == []
