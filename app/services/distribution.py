@@ -315,8 +315,9 @@ def utility_map(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, pair: tuple[
 
 
 def attains_optimum(policy_value: float | None, optimum_value: float | None) -> bool | None:
-    """The verdict the page and the sweep show: the greedy policy's exact ESR equals the optimum's
-    (relative tolerance 1e-6, far below any utility difference the shipped tasks have)."""
+    """The verdict the page, the sweep and the policy map show: an exact ESR (the greedy policy's, or
+    an action's) equals the optimum's, to a relative 1e-6 (far below any utility difference the
+    shipped tasks have)."""
     if policy_value is None or optimum_value is None:
         return None
     return abs(optimum_value - policy_value) <= 1e-6 * max(1.0, abs(optimum_value))
@@ -510,12 +511,10 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
         q = service.oracles.action_values(task, u, tuple(r["state"]), r["accrued"], r["t"])
         q = np.where(ok, q, -np.inf)
         best = float(q.max())
-        tol = 1e-6 * max(1.0, abs(best))
-        regret = best - float(q[a])
+        optimal = [b for b in range(len(q)) if ok[b] and attains_optimum(float(q[b]), best)]
         out.append({"id": r["id"], "state": r["state"], "accrued": r["accrued"], "t": r["t"], "greedy_action": int(a),
-                    "optimal_actions": [int(b) for b in np.flatnonzero(q >= best - tol)],
-                    "action_values": [_finite(x) for x in q], "regret": max(0.0, regret) if regret > tol else 0.0,
-                    "optimal": bool(regret <= tol)})
+                    "optimal_actions": optimal, "action_values": [_finite(x) for x in q],
+                    "regret": 0.0 if a in optimal else best - float(q[a]), "optimal": a in optimal})
     worst = max(out, key=lambda x: x["regret"], default=None)
     return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
             "action_names": list(task.action_names), "states": out,
