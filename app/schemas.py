@@ -229,6 +229,22 @@ class UtilityMap(BaseModel):
     per_action: list[list[list[float | None]]] | None = Field(None, description="kind conditional: [A][n_i][n_j]")
 
 
+class TrueDistribution(BaseModel):
+    points: list[list[float]] = Field(description="future-return vectors z (as the learned atoms: accrued + gamma^t z is the episode's)")
+    probs: list[float]
+    expected_return: list[float]
+    tv: float = Field(description="total variation between the learned distribution and this one projected on the grid, 0..1")
+
+
+class Truth(BaseModel):
+    """What the learned distributions estimate, exactly: per action, take it, then follow the answering
+    learner's own greedy policy (under the utility it was trained for) through the exact model."""
+
+    learner: int
+    learner_utility: str
+    actions: list[TrueDistribution | None] = Field(description="null: an illegal action, or an outcome tree over 20,000 nodes")
+
+
 class DistributionResponse(BaseModel):
     agent: str
     learner: int
@@ -250,6 +266,7 @@ class DistributionResponse(BaseModel):
     attains: bool | None = Field(description="the greedy policy's exact ESR from here (rollout.policy_value) equals the "
                                              "optimum's value, to a relative 1e-6")
     utility_map: UtilityMap
+    truth: Truth | None = Field(description="null at a terminal state")
 
 
 class TimelineResponse(BaseModel):

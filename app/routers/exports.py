@@ -25,8 +25,9 @@ def filename(payload: dict, ext: str) -> str:
 
 def to_csv(payload: dict) -> str:
     """One row per action x atom of the shown pair (with the cell's utility, `utility_map`), then
-    expected return/utility rows per action, then one row per caveat (a utility threshold the support
-    cannot resolve)."""
+    expected return/utility rows per action, the true distribution's points over the pair and its
+    total variation to the learned one per action (`truth`), then one row per caveat (a utility
+    threshold the support cannot resolve)."""
     names = payload["objective_names"]
     i, j = payload["pair"]
     ax_i, ax_j = payload["axes"]
@@ -46,6 +47,17 @@ def to_csv(payload: dict) -> str:
         for k, name in enumerate(names):
             w.writerow(["expected_return", a["action"], a["name"], name, "", repr(a["expected_return"][k]), ""])
         w.writerow(["expected_utility", a["action"], a["name"], payload["utility_spec"], "", number(a["expected_utility"]), ""])
+    truth = payload.get("truth") or {"actions": []}
+    for a, true in zip(payload["actions"], truth["actions"]):
+        if true is None:
+            continue
+        merged: dict = {}     # the true points over the shown pair
+        for z, p in zip(true["points"], true["probs"]):
+            key = (z[i], z[j] if i != j else "")
+            merged[key] = merged.get(key, 0.0) + p
+        for (x, y), p in sorted(merged.items()):
+            w.writerow(["truth", a["action"], a["name"], repr(float(x)), y if y == "" else repr(float(y)), repr(p), ""])
+        w.writerow(["truth_tv", a["action"], a["name"], "", "", repr(true["tv"]), ""])
     for text in payload.get("caveats", []):
         w.writerow(["caveat", "", "", text, "", "", ""])
     return buf.getvalue()

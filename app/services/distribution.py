@@ -18,6 +18,7 @@ import torch
 import mocdqn
 from mocdqn.agent import translated_atoms
 from mocdqn.oracle import Oracle
+from mocdqn.projection import project_points
 from mocdqn.utilities import UtilityError
 
 from ..errors import ApiError, from_library
@@ -245,11 +246,11 @@ def greedy_decision(entry: AgentEntry, utility: mocdqn.Utility, learner: int, uk
 POLICY_VALUE_MAX_NODES = 20_000
 
 
-def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU,
-                        max_nodes: int = POLICY_VALUE_MAX_NODES) -> float | None:
-    """E[u(G)] of the learner's greedy policy from (state, accrued, t), exactly, over every outcome of the
-    model (the rollout follows only the most probable one). It is what the oracle's optimum is compared
-    with: on a stochastic task one rollout's utility is one outcome's, not the policy's ESR.
+def greedy_outcomes(entry: AgentEntry, utility: mocdqn.Utility, learner: int, state, accrued: np.ndarray, t: int,
+                    decisions: LRU, first_action: int | None = None, max_nodes: int = POLICY_VALUE_MAX_NODES
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every outcome of the learner's greedy policy under ``utility`` from (state, accrued, t) through the
+    exact model (``first_action`` taken first, if given): ``(probabilities [N], episode returns [N, d])``.
     None when the outcome tree exceeds ``max_nodes``.
     """
     task = entry.agent.task
@@ -257,30 +258,88 @@ def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, le
     terminal = terminal_states(task)
     ukey = json.dumps(utility.to_json(), sort_keys=True)
     # (probability, state, acc, t) frontier, expanded breadth-first; leaves collect (probability, return)
-    frontier = [(1.0, q.state, q.accrued.astype(np.float64), q.t)]
+    frontier = [(1.0, tuple(state), np.asarray(accrued, dtype=np.float64), int(t))]
     leaves_p, leaves_g = [], []
     nodes = 0
+    root = True
     while frontier:
         nodes += len(frontier)
         if nodes > max_nodes:
             return None
         following = []
-        for p, state, acc, t in frontier:
-            if t >= task.horizon or state in terminal:
+        for p, s, acc, k in frontier:
+            if k >= task.horizon or s in terminal:
                 leaves_p.append(p)
                 leaves_g.append(acc)
                 continue
-            a = greedy_decision(entry, utility, learner, ukey, state, acc, t, decisions)
-            for prob, nxt, reward, ended in task.transitions(state, a):
-                nacc = acc + gamma ** t * np.asarray(reward, dtype=np.float64)
+            if root and first_action is not None:
+                a = int(first_action)
+            else:
+                a = greedy_decision(entry, utility, learner, ukey, s, acc, k, decisions)
+            for prob, nxt, reward, ended in task.transitions(s, a):
+                nacc = acc + gamma ** k * np.asarray(reward, dtype=np.float64)
                 if ended:
                     leaves_p.append(p * prob)
                     leaves_g.append(nacc)
                 else:
-                    following.append((p * prob, nxt, nacc, t + 1))
+                    following.append((p * prob, nxt, nacc, k + 1))
         frontier = following
-    values = utility(torch.as_tensor(np.stack(leaves_g), dtype=torch.float64)).numpy()
-    return _finite(float(np.dot(leaves_p, values)))
+        root = False
+    return np.asarray(leaves_p, dtype=np.float64), np.stack(leaves_g)
+
+
+def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU,
+                        max_nodes: int = POLICY_VALUE_MAX_NODES) -> float | None:
+    """E[u(G)] of the learner's greedy policy from (state, accrued, t), exactly, over every outcome of the
+    model (the rollout follows only the most probable one). It is what the oracle's optimum is compared
+    with: on a stochastic task one rollout's utility is one outcome's, not the policy's ESR.
+    None when the outcome tree exceeds ``max_nodes``.
+    """
+    outcomes = greedy_outcomes(entry, utility, learner, q.state, q.accrued, q.t, decisions, max_nodes=max_nodes)
+    if outcomes is None:
+        return None
+    probs, returns = outcomes
+    values = utility(torch.as_tensor(returns, dtype=torch.float64)).numpy()
+    return _finite(float(np.dot(probs, values)))
+
+
+def true_distributions(entry: AgentEntry, q: Query, dist: mocdqn.ReturnDistribution, decisions: LRU) -> dict:
+    """The exact distribution of the future return Z(s, a) that the learned one estimates: take a, then
+    follow the answering learner's own greedy policy (under the utility it was trained for, as its
+    targets do), through the exact model. Per legal action: the return points and their probabilities
+    (merged), E[Z] and the total variation between the learned distribution and the truth projected
+    on the same grid (the critic's error, 0..1); None for an illegal action or a tree too large.
+    """
+    task, support = entry.agent.task, entry.agent.support
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    gamma_t = gamma ** q.t
+    acc = q.accrued.astype(np.float64)
+    # every action's walk in lockstep first (one network pass per step for all of them); the walks
+    # below then read their decisions from the memo
+    starts = [(nxt, acc + gamma_t * np.asarray(reward, dtype=np.float64), q.t + 1)
+              for a in range(dist.probs.shape[0]) if dist.legal[a]
+              for _, nxt, reward, ended in task.transitions(q.state, a) if not ended]
+    prefetch_decisions(entry, dist.learner_utility, dist.learner, starts, decisions)
+    actions = []
+    for a in range(dist.probs.shape[0]):
+        outcomes = None if not dist.legal[a] else greedy_outcomes(
+            entry, dist.learner_utility, dist.learner, q.state, acc, q.t, decisions, first_action=a)
+        if outcomes is None:
+            actions.append(None)
+            continue
+        probs, returns = outcomes
+        future = (returns - acc[None]) / gamma_t[None]
+        merged: dict = {}
+        for p, z in zip(probs, future):
+            key = tuple(round(float(x), 9) + 0.0 for x in z)
+            merged[key] = merged.get(key, 0.0) + float(p)
+        points = np.asarray(list(merged), dtype=np.float64)
+        mass = np.asarray(list(merged.values()), dtype=np.float64)
+        truth = project_points(torch.as_tensor(points), torch.as_tensor(mass), support).numpy()
+        tv = 0.5 * float(np.abs(truth - dist.probs[a].astype(np.float64)).sum())
+        actions.append({"points": points.tolist(), "probs": mass.tolist(), "expected_return": (mass @ points).tolist(),
+                        "tv": round(tv, 6)})
+    return {"learner": dist.learner, "learner_utility": dist.learner_utility.spec, "actions": actions}
 
 
 #: Cells of a d > 2 heatmap whose probability is below this get no conditional utility (null).
@@ -470,6 +529,8 @@ class DistributionService:
         else:
             opt = uncached_optimum(mocdqn.make_task(**task.to_json()), u, q.state, q.accrued, q.t)
         optimum = optimum_json(opt, q, u, task)
+        with entry.lock, torch.inference_mode():
+            truth = None if terminal else true_distributions(entry, q, dist, self.decisions if cached else LRU(4096))
         return {
             "agent": entry.id, "learner": idx, "learner_utility": dist.learner_utility.to_json(),
             "utility": u.to_json(), "utility_spec": u.spec, "answered_by": dist.answered_by,
@@ -479,7 +540,7 @@ class DistributionService:
             "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
             "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
             "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
-            "utility_map": utility_map(dist, task, q.pair),
+            "utility_map": utility_map(dist, task, q.pair), "truth": truth,
             "caveats": support_caveats(task, support, u, q),
         }
 

@@ -706,7 +706,7 @@ function heatmapFilename(dist, a) {
 function renderHeatmaps(dist) {
   const container = $("heatmaps");
   const zmax = plots.jointMax(dist.actions);
-  const box = plots.massBox(dist.actions);
+  const box = $("truth").checked ? plots.withTruth(plots.massBox(dist.actions), dist) : plots.massBox(dist.actions);
   if (container.children.length !== dist.actions.length) {
     for (const old of container.querySelectorAll(".js-plotly-plot")) Plotly.purge(old);
     container.replaceChildren();
@@ -732,7 +732,7 @@ function renderHeatmaps(dist) {
     card.classList.toggle("greedy", a === dist.greedy_action);
     card.classList.toggle("illegal", action.legal === false);
     card.classList.toggle("chosen", a === app.view.action);
-    react(card.querySelector(".heatmap-plot"), plots.heatmapFigure(dist, a, { zmax, box, contours: $("utility-contours").checked }));
+    react(card.querySelector(".heatmap-plot"), plots.heatmapFigure(dist, a, { zmax, box, contours: $("utility-contours").checked, truth: $("truth").checked }));
   });
 }
 
@@ -1135,7 +1135,7 @@ function wire() {
     writeViewToUrl(app.view);
     refreshPolicy();
   });
-  $("utility-contours").addEventListener("change", () => app.dist && !app.dist.error && renderHeatmaps(app.dist));
+  for (const id of ["utility-contours", "truth"]) $(id).addEventListener("change", () => app.dist && !app.dist.error && renderHeatmaps(app.dist));
   $("sweep-form").addEventListener("submit", runSweep);
   $("sweep-param").addEventListener("change", renderSweepControls);
   $("sweep-param2").addEventListener("change", renderSweepControls);

@@ -79,6 +79,22 @@ export function massBox(actions, threshold = 1e-3, pad = 1) {
   ];
 }
 
+/** `box` grown to hold the true distributions' points too (each at its nearest atom), padded by `pad`. */
+export function withTruth(box, dist, pad = 1) {
+  const [i, j] = dist.pair;
+  const [ys, xs] = dist.axes;
+  const nearest = (axis, v) => axis.reduce((best, x, k) => (Math.abs(x - v) < Math.abs(axis[best] - v) ? k : best), 0);
+  let [[i0, i1], [j0, j1]] = box;
+  for (const truth of dist.truth?.actions || []) {
+    for (const z of truth?.points || []) {
+      const r = nearest(ys, z[i]);
+      const c = nearest(xs, z[j]);
+      [i0, i1, j0, j1] = [Math.min(i0, r - pad), Math.max(i1, r + pad), Math.min(j0, c - pad), Math.max(j1, c + pad)];
+    }
+  }
+  return [[Math.max(0, i0), Math.min(ys.length - 1, i1)], [Math.max(0, j0), Math.min(xs.length - 1, j1)]];
+}
+
 function axisRange(values, [lo, hi]) {
   const step = values.length > 1 ? values[1] - values[0] : 1;
   return [values[lo] - step / 2, values[hi] + step / 2];
@@ -209,11 +225,43 @@ export function utilityContourTrace(dist, a, { box = null, xaxis = "x", yaxis = 
 }
 
 /**
+ * The true distribution of action a's future return (GET /distribution's truth: take a, then the
+ * learner's own greedy policy through the exact model) over the shown pair, as open circles whose area
+ * is the probability; null without one.
+ */
+export function truthTrace(dist, a, xaxis = "x", yaxis = "y") {
+  const truth = dist.truth?.actions?.[a];
+  if (!truth) return null;
+  const [i, j] = dist.pair;
+  const merged = new Map();
+  truth.points.forEach((z, n) => {
+    const key = `${z[i]},${z[j]}`;
+    const hit = merged.get(key) || { x: z[j], y: z[i], p: 0 };
+    hit.p += truth.probs[n];
+    merged.set(key, hit);
+  });
+  const rows = [...merged.values()];
+  return {
+    type: "scatter",
+    mode: "markers",
+    name: "true distribution",
+    x: rows.map((r) => r.x),
+    y: rows.map((r) => r.y),
+    customdata: rows.map((r) => r.p),
+    xaxis,
+    yaxis,
+    marker: { symbol: "circle-open", size: rows.map((r) => 8 + 18 * Math.sqrt(r.p)), color: "#f97316", line: { width: 2 } },
+    hovertemplate: `true P = %{customdata:.4f} at (%{y}, %{x})<extra>truth</extra>`,
+    showlegend: false,
+  };
+}
+
+/**
  * One action's joint return distribution over the chosen pair, as in Figure 2.
  * options: zmax (shared colour scale), box (massBox ranges; null shows the whole support), showScale,
  * contours (draw the utility's level lines, utilityContourTrace).
  */
-export function heatmapFigure(dist, a, { zmax = null, box = null, showScale = true, subtitle = "", contours = false } = {}) {
+export function heatmapFigure(dist, a, { zmax = null, box = null, showScale = true, subtitle = "", contours = false, truth = false } = {}) {
   const [i, j] = dist.pair;
   const names = dist.objective_names;
   const data = [heatmapTrace(dist, a, { zmax: zmax ?? jointMax(dist.actions), showScale })];
@@ -221,6 +269,11 @@ export function heatmapFigure(dist, a, { zmax = null, box = null, showScale = tr
   if (lines) data.push(lines);
   const marker = expectedMarker(dist, a);
   if (marker) data.push(marker);
+  const truthMarks = truth ? truthTrace(dist, a) : null;
+  if (truthMarks) {
+    data.push(truthMarks);
+    subtitle = [subtitle, `total variation to the truth ${fmt(dist.truth.actions[a].tv, 3)}`].filter(Boolean).join(" · ");
+  }
   const legal = dist.actions[a].legal !== false;
   const layout = baseLayout({
     title: { text: actionTitle(dist, a) + (subtitle ? `<br><sup>${subtitle}</sup>` : ""), x: 0.02, font: { size: 14 } },

@@ -166,6 +166,32 @@ def test_utility_contours_are_the_apis_utility_map_and_follow_an_edit(page, live
     assert_no_console_errors(page)
 
 
+def test_true_distribution_is_drawn_on_each_heatmap_as_the_api_gives_it(page, live_server):
+    """The 'true distribution' toggle: open circles at the API's truth points (merged over the shown
+    pair), the total variation in each title, the zoom grown to hold them; off again removes them."""
+    agents = {a["id"] for a in live_server.api("/api/agents")}
+    if "toy-product" not in agents:
+        pytest.skip("the shipped toy-product agent is not in agents/")
+    open_dashboard(page, live_server, "?agent=toy-product&state=0")
+    api = api_distribution(live_server, shown_view(page))
+    page.check("#truth")
+
+    def drawn():
+        return page.evaluate("""() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map((p) => ({
+            truth: (p.data || []).filter((d) => d.name === 'true distribution').map((d) => ({x: d.x, y: d.y, p: d.customdata})),
+            title: p.layout.title.text}))""")
+
+    for true, shown in zip(api["truth"]["actions"], drawn()):
+        (t,) = shown["truth"]
+        pairs = sorted(zip(t["y"], t["x"], t["p"]))
+        assert pairs == sorted((z[0], z[1], pytest.approx(p)) for z, p in zip(true["points"], true["probs"]))
+        shown_tv = float(shown["title"].split("total variation to the truth ")[1].split("<")[0])
+        assert shown_tv == pytest.approx(true["tv"], rel=5e-3, abs=1e-12)
+    page.uncheck("#truth")
+    assert all(not shown["truth"] and "total variation" not in shown["title"] for shown in drawn())
+    assert_no_console_errors(page)
+
+
 def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(page, live_server):
     """The policy map: one mark per listed state, green where POST /policy calls the greedy action
     optimal, red where not; an edited deadline asks again; it is part of the link."""
@@ -523,6 +549,13 @@ def test_plot_builders_on_a_worked_example(page, live_server):
             levels: p.contourLevels([...Array(30).fill(-100), ...Array.from({length: 40}, (_, k) => -5 + k * 0.25)]),
             even: p.contourLevels([0, 1, 2, 3, 4, 5, 6]),
             flat: p.contourLevels([3, 3, 3]),
+            // truth over a pair of three objectives: points merged by the shown two, the box grown to hold them
+            truth: (() => {
+                const t0 = {points: [[20, 1, 5], [20, 1, 7], [0, 3, 1]], probs: [0.25, 0.25, 0.5], tv: 0.5};
+                const d = {...dist, truth: {actions: [t0, null]}};
+                const t = p.truthTrace(d, 0);
+                return {x: t.x, y: t.y, p: t.customdata, none: p.truthTrace(d, 1), box: p.withTruth([[2, 2], [1, 1]], d, 0)};
+            })(),
             withMap: (() => {
                 const grid = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
                 const d = {...dist, utility_map: {kind: 'exact', grid, per_action: null}};
@@ -552,6 +585,8 @@ def test_plot_builders_on_a_worked_example(page, live_server):
     assert out["withMap"]["types"] == ["heatmap", "contour", "scatter"] and out["withMap"]["z"] == grid
     assert out["withMap"]["custom"] == grid and "u = %{customdata" in out["withMap"]["hover"]
     assert out["withMap"]["offTypes"] == ["heatmap", "scatter"]
+    assert out["truth"]["x"] == [1, 3] and out["truth"]["y"] == [20, 0] and out["truth"]["p"] == [0.5, 0.5]
+    assert out["truth"]["none"] is None and out["truth"]["box"] == [[0, 2], [1, 3]]
 
 
 def test_threshold_sliders_follow_the_support_and_values_beyond_it_are_flagged(page, live_server):

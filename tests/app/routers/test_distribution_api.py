@@ -117,6 +117,43 @@ def test_utility_map_with_three_objectives_is_conditional_per_action(client):
         assert total == pytest.approx(action["expected_utility"], rel=1e-3, abs=1e-4)
 
 
+def test_truth_on_the_toy_is_the_hand_distribution_and_tv_the_critics_error(client):
+    """At s0 the truth is by hand: a0 -> (5, 3); a1 -> (11, 1) or (1, 11), 0.5 each. The points lie on
+    the toy's integer grid, so the total variation is 0.5 sum |learned - truth| over the atoms."""
+    body = post(client, "toy-product", state=[0], include_probs=True).json()
+    truth = body["truth"]
+    assert truth["learner"] == body["learner"] and truth["learner_utility"] == "product"
+    hand = [{(5.0, 3.0): 1.0}, {(1.0, 11.0): 0.5, (11.0, 1.0): 0.5}]
+    for action, true, want in zip(body["actions"], truth["actions"], hand):
+        assert {tuple(z): p for z, p in zip(true["points"], true["probs"])} == want
+        assert true["expected_return"] == pytest.approx(np.sum([p * np.asarray(z) for z, p in want.items()], axis=0))
+        grid = np.zeros(144)
+        for (z0, z1), p in want.items():
+            grid[int(z0) * 12 + int(z1)] = p                          # atoms: objective 0 slowest
+        assert true["tv"] == pytest.approx(0.5 * np.abs(np.asarray(action["probs"]) - grid).sum(), abs=1e-6)
+
+
+def test_truth_on_dst_is_each_action_then_the_learners_own_greedy_walk(client, agents):
+    """Deterministic DST: per action one point, z = the return of taking it and then walking the
+    answering learner's greedy policy under its own utility (its rollout from the successor)."""
+    body = post(client, "dst-deadlines", state=[1, 1], accrued=[0.0, -2.0], t=2, utility="dst-debt:debt=20,deadline=17.5").json()
+    truth = body["truth"]
+    assert body["answered_by"] == "nearest-learner" and truth["learner"] == body["learner"]
+    task = agents["dst-deadlines"].task
+    for a, true in enumerate(truth["actions"]):
+        (prob, nxt, reward, ended), = task.transitions((1, 1), a)
+        acc = np.array([0.0, -2.0]) + np.asarray(reward, dtype=float)
+        if ended:
+            final = acc
+        else:
+            after = post(client, "dst-deadlines", state=list(nxt), accrued=acc.tolist(), t=3,
+                         utility=truth["learner_utility"], learner=truth["learner"]).json()
+            final = np.asarray(after["rollout"]["return"])
+        assert true["probs"] == [1.0]
+        assert true["points"] == [pytest.approx((final - np.array([0.0, -2.0])).tolist())]
+        assert 0.0 <= true["tv"] <= 1.0
+
+
 def test_include_probs(client, agents):
     body = post(client, "toy-product", state=[0], include_probs=True).json()
     dist = agents["toy-product"].return_distribution(np.int64(0), None, 0)
@@ -181,6 +218,7 @@ def test_terminal_state_has_no_decision_left(client):
     assert body["rollout"]["steps"] == [] and body["rollout"]["utility"] == pytest.approx(11.0)
     assert body["optimum"]["first_action"] is None and body["optimum"]["value"] == pytest.approx(11.0)
     assert body["rollout"]["policy_value"] == pytest.approx(11.0) and body["attains"] is True
+    assert body["truth"] is None
 
 
 # --------------------------------------------------------------------------------------- bad input

@@ -34,6 +34,10 @@ def test_csv_export_rows(client):
         assert u == shown["utility_map"]["grid"][i][j]
         assert row[2] == shown["action_names"][a]
     assert [row[3] for row in rows if row[0] == "caveat"] == shown["caveats"]
+    for a, true in enumerate(shown["truth"]["actions"]):     # DST is deterministic: one true point per action
+        (z,) = true["points"]
+        assert [r[3:6] for r in rows if r[0] == "truth" and int(r[1]) == a] == [[repr(z[0]), repr(z[1]), "1.0"]]
+        assert [float(r[5]) for r in rows if r[0] == "truth_tv" and int(r[1]) == a] == [true["tv"]]
     eu = {int(row[1]): float(row[5]) for row in rows if row[0] == "expected_utility"}
     assert eu == {a["action"]: a["expected_utility"] for a in shown["actions"]}
     er = [(int(row[1]), row[3], float(row[5])) for row in rows if row[0] == "expected_return"]

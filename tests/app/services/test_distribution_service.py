@@ -1,6 +1,8 @@
 """app.services.distribution: the oracle cache returns what a fresh oracle computes, and is reused."""
 from __future__ import annotations
 
+import json
+
 import pytest
 
 import mocdqn
@@ -91,12 +93,16 @@ def test_prefetch_waits_for_a_second_state_under_the_same_utility(app):
     first = validate(entry, [0, 0], [0.0, 0.0], 0, u.to_json(), None)
     got = service.compute(entry, first)
     walked = len(service.decisions)
-    assert 0 < walked <= entry.agent.task.horizon   # one rollout's decisions only
+    # one rollout's decisions, and the truth's walks (each action, then the learner's own policy)
+    assert 0 < walked <= (1 + entry.agent.task.n_actions) * entry.agent.task.horizon
+    pkey = (entry.token, got["learner"], json.dumps(u.to_json(), sort_keys=True))
+    assert service.prefetched.get(pkey) is None
     assert service.compute(entry, first) == got     # the same state again: still no prefetch
-    assert len(service.decisions) == walked
+    assert len(service.decisions) == walked and service.prefetched.get(pkey) is None
     second = validate(entry, [1, 1], [0.0, -2.0], 2, u.to_json(), None)
     other = service.compute(entry, second)
-    assert len(service.decisions) > 2 * walked      # now the listed states were walked together
+    assert service.prefetched.get(pkey) is True     # now the listed states were walked together
+    assert len(service.decisions) > walked
     fresh = DistributionService()
     fresh.caching = False
     assert other["rollout"] == fresh.compute(entry, second)["rollout"]
