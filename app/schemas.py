@@ -245,6 +245,16 @@ class Truth(BaseModel):
     actions: list[TrueDistribution | None] = Field(description="null: an illegal action, or an outcome tree over 20,000 nodes")
 
 
+class ThresholdOdds(BaseModel):
+    param: str = Field(description="the utility's threshold parameter, e.g. 'debt'")
+    value: float
+    passes: Literal["at-least", "at-most"]
+    of: str = Field(description="what is compared with it, e.g. 'treasure' or 'steps taken (-time)'")
+    text: str = Field(description="e.g. 'P(treasure ≥ 20)'")
+    learned: list[float | None] = Field(description="per action, the probability of passing under the learned distribution")
+    true: list[float | None] = Field(description="per action, the same under the true distribution (truth)")
+
+
 class DistributionResponse(BaseModel):
     agent: str
     learner: int
@@ -267,6 +277,7 @@ class DistributionResponse(BaseModel):
                                              "optimum's value, to a relative 1e-6")
     utility_map: UtilityMap
     truth: Truth | None = Field(description="null at a terminal state")
+    thresholds: list[ThresholdOdds] = Field(description="one per threshold parameter of the scoring utility (none for most)")
 
 
 class TimelineResponse(BaseModel):

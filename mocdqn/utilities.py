@@ -56,6 +56,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Literal
 
+import numpy as np
 import torch
 
 from mocdqn.expr import ALLOWED_FUNCTIONS, ExprError, compile_expr, is_variable_name, parse_expr
@@ -168,6 +169,13 @@ class Threshold:
 
     def to_dict(self) -> dict[str, Any]:
         return {"objective": self.objective, "sign": self.sign, "passes": self.passes, "label": self.label}
+
+    def met(self, value: float, returns: np.ndarray) -> np.ndarray:
+        """bool ``[...]``: whether each episode return ``returns [..., d]`` passes the threshold ``value``
+        (with the utilities' tolerance for float32 returns, as `dst-debt` compares)."""
+        x = self.sign * np.asarray(returns, dtype=np.float64)[..., self.objective]
+        slack = _DST_TOL * (1.0 + abs(value))
+        return x >= value - slack if self.passes == "at-least" else x <= value + slack
 
     def span(self, v_min: Sequence[float], v_max: Sequence[float]) -> tuple[float, float]:
         """The interval of x that a support [v_min, v_max] represents (clipped returns land on its ends)."""
@@ -550,6 +558,17 @@ class Utility:
                         }
                     )
         return rows
+
+    def thresholds(self) -> list[tuple[str, float, Threshold]]:
+        """``(parameter, value, Threshold)`` for every threshold parameter this utility sets (the DST
+        debt and deadline), in the definition's order."""
+        out = []
+        for spec in self._definition.params:
+            value = self._params.get(spec.name)
+            if spec.threshold is not None and isinstance(value, (int, float)) and not isinstance(value, bool) \
+                    and (self._n_objectives is None or spec.threshold.objective < self._n_objectives):
+                out.append((spec.name, float(value), spec.threshold))
+        return out
 
     def support_caveats(self, v_min: Sequence[float], v_max: Sequence[float],
                         objective_names: Sequence[str] | None = None) -> list[str]:

@@ -445,3 +445,22 @@ def test_threshold_schema_and_utilities_without_thresholds():
     assert rows["deadline"]["threshold"]["passes"] == "at-most" and rows["fee"]["threshold"] is None
     assert utility("product", n_objectives=2).support_caveats([0.0, 0.0], [1.0, 1.0]) == []
     assert utility("expr:r0 - c; c=100", n_objectives=2).support_caveats([0.0, 0.0], [1.0, 1.0]) == []
+
+
+def test_thresholds_name_each_threshold_parameter_and_met_agrees_with_the_utility():
+    """dst-debt's debt and deadline are its thresholds; `met` passes exactly the returns the utility
+    scores as paid / on time (its penalty and late fee say which), float32 returns included."""
+    import numpy as np
+
+    u = utility("dst-debt:debt=22.4,deadline=17", n_objectives=2)
+    (debt, dv, dth), (deadline, tv, tth) = u.thresholds()
+    assert (debt, dv, dth.passes) == ("debt", 22.4, "at-least") and (deadline, tv, tth.passes) == ("deadline", 17.0, "at-most")
+    treasure = np.float32(22.4).astype(np.float64)       # 22.399999618530273: still pays a debt of 22.4
+    returns = np.array([[treasure, -17.0], [treasure, -18.0], [22.3, -10.0], [23.7, -17.0000001]])
+    values = u(torch.as_tensor(returns)).numpy()
+    paid, on_time = dth.met(dv, returns), tth.met(tv, returns)
+    assert paid.tolist() == [True, True, False, True] and on_time.tolist() == [True, False, True, True]
+    assert ((values == -100.0) == ~paid).all()
+    kept = returns[:, 0] - 22.4
+    assert np.allclose(values[paid & on_time], kept[paid & on_time])
+    assert utility("product", n_objectives=2).thresholds() == []

@@ -373,6 +373,36 @@ def utility_map(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, pair: tuple[
     return {"kind": "conditional", "grid": None, "per_action": [clean(g) for g in cond]}
 
 
+def threshold_odds(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, truth: dict | None) -> list[dict]:
+    """For each threshold of the scoring utility (the DST debt, the deadline): per action, the
+    probability that the episode passes it, under the learned distribution and under the truth."""
+    u = dist.utility
+    thresholds = u.thresholds()
+    if not thresholds:
+        return []
+    gamma_t = np.asarray(task.gamma, dtype=np.float64) ** dist.t
+    acc = np.asarray(dist.accrued, dtype=np.float64)
+    returns = acc[None] + gamma_t[None] * np.asarray(dist.atoms, dtype=np.float64)          # [K, d]
+    out = []
+    for name, value, th in thresholds:
+        met = th.met(value, returns).astype(np.float64)                                     # [K]
+        learned = [(_finite(round(float(dist.probs[a].astype(np.float64) @ met), 6)) if dist.legal[a] else None)
+                   for a in range(dist.probs.shape[0])]
+        true = []
+        for a in range(dist.probs.shape[0]):
+            t_a = (truth or {}).get("actions", [None] * dist.probs.shape[0])[a]
+            if t_a is None:
+                true.append(None)
+                continue
+            g = acc[None] + gamma_t[None] * np.asarray(t_a["points"], dtype=np.float64)
+            true.append(round(float(np.asarray(t_a["probs"]) @ th.met(value, g)), 6))
+        x = th.label or task.objective_names[th.objective]
+        short = x.split(" (")[0]    # "steps taken (-time)" -> "steps taken"
+        out.append({"param": name, "value": value, "passes": th.passes, "of": x,
+                    "text": f"P({short} {'≥' if th.passes == 'at-least' else '≤'} {value:g})", "learned": learned, "true": true})
+    return out
+
+
 def attains_optimum(policy_value: float | None, optimum_value: float | None) -> bool | None:
     """The verdict the page, the sweep and the policy map show: an exact ESR (the greedy policy's, or
     an action's) equals the optimum's, to a relative 1e-6 (far below any utility difference the
@@ -541,6 +571,7 @@ class DistributionService:
             "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
             "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
             "utility_map": utility_map(dist, task, q.pair), "truth": truth,
+            "thresholds": threshold_odds(dist, task, truth),
             "caveats": support_caveats(task, support, u, q),
         }
 

@@ -634,6 +634,22 @@ function renderSummary(dist) {
   caveats.replaceChildren(...(dist.caveats || []).map((text) => Object.assign(document.createElement("li"), { textContent: text })));
   caveats.hidden = !(dist.caveats || []).length;
 
+  // one column per threshold of the utility (the DST debt, the deadline): the chance of passing it,
+  // learned (and true, from the exact model, in brackets)
+  const thresholds = dist.thresholds || [];
+  const head = $("actions-table").querySelector("thead tr");
+  head.replaceChildren(...["action", "E[Z]", "E[u]", ...thresholds.map((th) => th.text)].map((text, k) => {
+    const th = document.createElement("th");
+    th.textContent = text;
+    if (k >= 3) th.title = `probability that the episode's return passes ${thresholds[k - 3].param} = ${thresholds[k - 3].value}: ` +
+      "under the learned distribution (and, in brackets, the true one)";
+    return th;
+  }));
+  const odds = (th, a) => {
+    if (th.learned[a] === null || th.learned[a] === undefined) return "–";
+    const truth = th.true?.[a];
+    return `${plots.fmt(th.learned[a], 3)}${truth === null || truth === undefined ? "" : ` (${plots.fmt(truth, 3)})`}`;
+  };
   const tbody = $("actions-table").querySelector("tbody");
   tbody.replaceChildren();
   dist.actions.forEach((action, a) => {
@@ -642,7 +658,9 @@ function renderSummary(dist) {
     if (a === dist.greedy_action) tr.classList.add("greedy");
     if (action.legal === false) tr.classList.add("illegal");
     if (a === app.view.action) tr.classList.add("chosen");
-    for (const text of [action.name, action.legal === false ? "illegal" : plots.fmtVector(action.expected_return), action.legal === false ? "–" : plots.fmt(action.expected_utility)]) {
+    const cells = [action.name, action.legal === false ? "illegal" : plots.fmtVector(action.expected_return),
+      action.legal === false ? "–" : plots.fmt(action.expected_utility), ...thresholds.map((th) => odds(th, a))];
+    for (const text of cells) {
       const td = document.createElement("td");
       td.textContent = text;
       tr.append(td);

@@ -128,6 +128,12 @@ def test_heatmap_per_action_with_labelled_axes_and_colour_bar(page, live_server)
     for a, action in enumerate(api["actions"]):
         row = page.locator(f'#actions-table tbody tr[data-action="{a}"] td')
         assert float(row.nth(2).inner_text()) == pytest.approx(action["expected_utility"], rel=1e-3, abs=1e-3)
+        # a column per threshold of the utility: the learned chance of passing it, the true one in brackets
+        for k, th in enumerate(api["thresholds"]):
+            learned, true = row.nth(3 + k).inner_text().rstrip(")").split(" (")
+            assert float(learned) == pytest.approx(th["learned"][a], abs=1e-3) and float(true) == pytest.approx(th["true"][a], abs=1e-3)
+    assert page.locator("#actions-table thead th").all_inner_texts()[3:] == [th["text"] for th in api["thresholds"]]
+    assert len(api["thresholds"]) == 2
     assert page.get_attribute("#answered-by", "data-answered-by") == api["answered_by"]
     assert page.locator("#marginals-plot .barlayer").count() == len(info["objectives"])
     assert page.locator("#composite-plot .heatmaplayer image").count() == info["n_actions"]

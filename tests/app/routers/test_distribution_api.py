@@ -154,6 +154,29 @@ def test_truth_on_dst_is_each_action_then_the_learners_own_greedy_walk(client, a
         assert 0.0 <= true["tv"] <= 1.0
 
 
+def test_threshold_odds_are_the_mass_beyond_each_threshold(client, agents):
+    """dst-debt: per action, P(treasure >= debt) and P(steps <= deadline) of the episode return
+    accrued + z, under the learned distribution (from its atoms) and under the truth."""
+    accrued = [0.0, -2.0]
+    body = post(client, "dst-deadlines", state=[1, 1], accrued=accrued, t=2, include_probs=True,
+                utility="dst-debt:debt=20.3,deadline=16").json()
+    odds = {o["param"]: o for o in body["thresholds"]}
+    assert set(odds) == {"debt", "deadline"} and odds["deadline"]["of"] == "steps taken (-time)"
+    assert odds["debt"]["text"] == "P(treasure ≥ 20.3)" and odds["deadline"]["text"] == "P(steps taken ≤ 16)"
+    atoms = agents["dst-deadlines"].support.atoms + np.asarray(accrued)            # gamma = 1
+    paid = atoms[:, 0] >= 20.3 - 1e-5
+    on_time = -atoms[:, 1] <= 16 + 1e-5
+    for a, action in enumerate(body["actions"]):
+        probs = np.asarray(action["probs"])
+        assert odds["debt"]["learned"][a] == pytest.approx(probs[paid].sum(), abs=1e-5)
+        assert odds["deadline"]["learned"][a] == pytest.approx(probs[on_time].sum(), abs=1e-5)
+        (z,) = body["truth"]["actions"][a]["points"]
+        g = np.asarray(z) + np.asarray(accrued)
+        assert odds["debt"]["true"][a] == float(g[0] >= 20.3 - 1e-5)
+        assert odds["deadline"]["true"][a] == float(-g[1] <= 16 + 1e-5)
+    assert post(client, "toy-product", state=[0]).json()["thresholds"] == []
+
+
 def test_include_probs(client, agents):
     body = post(client, "toy-product", state=[0], include_probs=True).json()
     dist = agents["toy-product"].return_distribution(np.int64(0), None, 0)
