@@ -22,7 +22,7 @@ from .helpers import client_error
 
 SETTINGS = {"max_steps": 1, "max_concurrent_runs": 1}
 AGENTS = ("toy-product", "dst-deadlines", "fruit-tree-3-product", "fruit-tree-2-table1")
-EXAMPLES = 30     # per operation, positive and negative together: 16 operations, a few seconds in all
+EXAMPLES = 30     # per operation, positive and negative together (every operation of the schema), a few seconds in all
 
 
 def _schema():
