@@ -19,7 +19,7 @@ from .agent import Agent, ReturnDistribution  # noqa: E402
 from .checkpoint import CheckpointError, Timeline, load, load_timeline, save  # noqa: E402
 from .config import Config, ConfigError, default_config  # noqa: E402
 from .envs import Task, TaskError, make_task  # noqa: E402
-from .evaluation import evaluate, greedy_path  # noqa: E402
+from .evaluation import evaluate, exact_greedy_esr, greedy_path, total_variation, true_return_distribution  # noqa: E402
 from .oracle import exact_optimum, fraction_of_optimum  # noqa: E402
 from .projection import project  # noqa: E402
 from .support import Support, SupportError  # noqa: E402
@@ -45,5 +45,6 @@ def train(task, utility=None, *, utilities=None, steps: int, seed: int = 0, conf
 
 
 __all__ = ["Agent", "CheckpointError", "Timeline", "load_timeline", "Config", "ConfigError", "ReturnDistribution",
-           "Support", "SupportError", "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate", "exact_optimum",
-           "fraction_of_optimum", "greedy_path", "load", "make_task", "project", "save", "train", "utility"]
+           "Support", "SupportError", "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate",
+           "exact_greedy_esr", "exact_optimum", "fraction_of_optimum", "greedy_path", "load", "make_task", "project", "save",
+           "total_variation", "train", "true_return_distribution", "utility"]

@@ -17,8 +17,8 @@ import torch
 
 import mocdqn
 from mocdqn.agent import translated_atoms
+from mocdqn.evaluation import exact_greedy_esr, total_variation, true_return_distribution
 from mocdqn.oracle import Oracle
-from mocdqn.projection import project_points
 from mocdqn.utilities import UtilityError
 
 from ..errors import ApiError, from_library
@@ -241,78 +241,34 @@ def greedy_decision(entry: AgentEntry, utility: mocdqn.Utility, learner: int, uk
     return a
 
 
-#: Outcome nodes `greedy_policy_value` walks at most before it gives up (None): the shipped tasks
-#: need 1 (deterministic DST and Fruit-Tree: the rollout itself) to 3 (the toy).
-POLICY_VALUE_MAX_NODES = 20_000
-
-
-def greedy_outcomes(entry: AgentEntry, utility: mocdqn.Utility, learner: int, state, accrued: np.ndarray, t: int,
-                    decisions: LRU, first_action: int | None = None, max_nodes: int = POLICY_VALUE_MAX_NODES
-                    ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Every outcome of the learner's greedy policy under ``utility`` from (state, accrued, t) through the
-    exact model (``first_action`` taken first, if given): ``(probabilities [N], episode returns [N, d])``.
-    None when the outcome tree exceeds ``max_nodes``.
-    """
-    task = entry.agent.task
-    gamma = np.asarray(task.gamma, dtype=np.float64)
-    terminal = terminal_states(task)
+def _memo_decide(entry: AgentEntry, utility: mocdqn.Utility, learner: int, decisions: LRU):
+    """`greedy_decision` as the ``decide`` hook of `mocdqn.evaluation`'s exact walks."""
     ukey = json.dumps(utility.to_json(), sort_keys=True)
-    # (probability, state, acc, t) frontier, expanded breadth-first; leaves collect (probability, return)
-    frontier = [(1.0, tuple(state), np.asarray(accrued, dtype=np.float64), int(t))]
-    leaves_p, leaves_g = [], []
-    nodes = 0
-    root = True
-    while frontier:
-        nodes += len(frontier)
-        if nodes > max_nodes:
-            return None
-        following = []
-        for p, s, acc, k in frontier:
-            if k >= task.horizon or s in terminal:
-                leaves_p.append(p)
-                leaves_g.append(acc)
-                continue
-            if root and first_action is not None:
-                a = int(first_action)
-            else:
-                a = greedy_decision(entry, utility, learner, ukey, s, acc, k, decisions)
-            for prob, nxt, reward, ended in task.transitions(s, a):
-                nacc = acc + gamma ** k * np.asarray(reward, dtype=np.float64)
-                if ended:
-                    leaves_p.append(p * prob)
-                    leaves_g.append(nacc)
-                else:
-                    following.append((p * prob, nxt, nacc, k + 1))
-        frontier = following
-        root = False
-    return np.asarray(leaves_p, dtype=np.float64), np.stack(leaves_g)
+    return lambda s, acc, k: greedy_decision(entry, utility, learner, ukey, tuple(s), acc, k, decisions)
 
 
-def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU,
-                        max_nodes: int = POLICY_VALUE_MAX_NODES) -> float | None:
+def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU) -> float | None:
     """E[u(G)] of the learner's greedy policy from (state, accrued, t), exactly, over every outcome of the
-    model (the rollout follows only the most probable one). It is what the oracle's optimum is compared
-    with: on a stochastic task one rollout's utility is one outcome's, not the policy's ESR.
-    None when the outcome tree exceeds ``max_nodes``.
+    model (`mocdqn.evaluation.exact_greedy_esr`; the rollout follows only the most probable one). It is
+    what the oracle's optimum is compared with: on a stochastic task one rollout's utility is one
+    outcome's, not the policy's ESR. None when the outcome tree is too large.
     """
-    outcomes = greedy_outcomes(entry, utility, learner, q.state, q.accrued, q.t, decisions, max_nodes=max_nodes)
-    if outcomes is None:
-        return None
-    probs, returns = outcomes
-    values = utility(torch.as_tensor(returns, dtype=torch.float64)).numpy()
-    return _finite(float(np.dot(probs, values)))
+    if q.state in terminal_states(entry.agent.task):
+        return _finite(utility(torch.as_tensor(q.accrued, dtype=torch.float64)))
+    value = exact_greedy_esr(entry.agent, q.state, q.accrued, q.t, utility=utility, learner=learner,
+                             decide=_memo_decide(entry, utility, learner, decisions))
+    return None if value is None else _finite(value)
 
 
 def true_distributions(entry: AgentEntry, q: Query, dist: mocdqn.ReturnDistribution, decisions: LRU) -> dict:
-    """The exact distribution of the future return Z(s, a) that the learned one estimates: take a, then
-    follow the answering learner's own greedy policy (under the utility it was trained for, as its
-    targets do), through the exact model. Per legal action: the return points and their probabilities
-    (merged), E[Z] and the total variation between the learned distribution and the truth projected
-    on the same grid (the critic's error, 0..1); None for an illegal action or a tree too large.
+    """Per legal action, what its learned distribution estimates, exactly
+    (`mocdqn.evaluation.true_return_distribution`: take it, then the answering learner's own greedy
+    policy): the return points and their probabilities, E[Z] and the total variation between the
+    learned distribution and the truth projected on the same grid (the critic's error, 0..1); None for
+    an illegal action or a tree too large.
     """
-    task, support = entry.agent.task, entry.agent.support
-    gamma = np.asarray(task.gamma, dtype=np.float64)
-    gamma_t = gamma ** q.t
+    task, agent = entry.agent.task, entry.agent
+    gamma_t = np.asarray(task.gamma, dtype=np.float64) ** q.t
     acc = q.accrued.astype(np.float64)
     # every action's walk in lockstep first (one network pass per step for all of them); the walks
     # below then read their decisions from the memo
@@ -320,23 +276,16 @@ def true_distributions(entry: AgentEntry, q: Query, dist: mocdqn.ReturnDistribut
               for a in range(dist.probs.shape[0]) if dist.legal[a]
               for _, nxt, reward, ended in task.transitions(q.state, a) if not ended]
     prefetch_decisions(entry, dist.learner_utility, dist.learner, starts, decisions)
+    decide = _memo_decide(entry, dist.learner_utility, dist.learner, decisions)
     actions = []
     for a in range(dist.probs.shape[0]):
-        outcomes = None if not dist.legal[a] else greedy_outcomes(
-            entry, dist.learner_utility, dist.learner, q.state, acc, q.t, decisions, first_action=a)
-        if outcomes is None:
+        truth = true_return_distribution(agent, q.state, a, acc, q.t, learner=dist.learner, decide=decide) \
+            if dist.legal[a] else None
+        if truth is None:
             actions.append(None)
             continue
-        probs, returns = outcomes
-        future = (returns - acc[None]) / gamma_t[None]
-        merged: dict = {}
-        for p, z in zip(probs, future):
-            key = tuple(round(float(x), 9) + 0.0 for x in z)
-            merged[key] = merged.get(key, 0.0) + float(p)
-        points = np.asarray(list(merged), dtype=np.float64)
-        mass = np.asarray(list(merged.values()), dtype=np.float64)
-        truth = project_points(torch.as_tensor(points), torch.as_tensor(mass), support).numpy()
-        tv = 0.5 * float(np.abs(truth - dist.probs[a].astype(np.float64)).sum())
+        points, mass = truth
+        tv = total_variation(agent.support, dist.probs[a], points, mass)
         actions.append({"points": points.tolist(), "probs": mass.tolist(), "expected_return": (mass @ points).tolist(),
                         "tv": round(tv, 6)})
     return {"learner": dist.learner, "learner_utility": dist.learner_utility.spec, "actions": actions}

@@ -53,15 +53,16 @@ def test_rollout_follows_the_agents_greedy_actions(app):
     assert len(steps) <= agent.task.horizon - 1
 
 
-def test_policy_value_gives_up_past_its_node_budget(app):
-    """The exact policy value walks the outcome tree; past ``max_nodes`` it answers None, not a guess."""
+def test_policy_value_is_the_librarys_exact_greedy_esr(app):
+    """The service's policy value is `mocdqn.evaluation.exact_greedy_esr` with memoised decisions."""
     from app.services.distribution import LRU, greedy_policy_value, validate
+    from mocdqn.evaluation import exact_greedy_esr
 
     entry = app.state.registry.get("toy-product")
-    u = mocdqn.utility("product", n_objectives=2)
-    q = validate(entry, [0], None, 0, u.to_json(), None)
-    assert greedy_policy_value(entry, q, u, 0, LRU(16), max_nodes=1) is None
-    assert greedy_policy_value(entry, q, u, 0, LRU(16)) in (pytest.approx(15.0), pytest.approx(11.0))
+    for spec in ("product", "expr:r0"):
+        u = mocdqn.utility(spec, n_objectives=2)
+        q = validate(entry, [0], None, 0, u.to_json(), None)
+        assert greedy_policy_value(entry, q, u, 0, LRU(16)) == pytest.approx(exact_greedy_esr(entry.agent, (0,), None, 0, utility=u))
 
 
 def test_prefetched_decisions_equal_sequential_rollouts(app):
