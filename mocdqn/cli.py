@@ -3,7 +3,7 @@
     mocdqn train ENV --utility SPEC --steps N --seed S --out DIR [--objectives 0,1,2] [--map NAME] [hyper-parameters]
     mocdqn evaluate DIR --episodes N [--json]
     mocdqn optimum ENV --utility SPEC [--objectives ...] [--map NAME] [--gamma G] [--json]
-    mocdqn inspect DIR --state ... [--accrued ...] [--t T] [--utility SPEC] [--json]
+    mocdqn inspect DIR --state ... [--accrued ...] [--t T] [--utility SPEC] [--truth] [--json]
     mocdqn figure2 DIR --out PNG [--state ...] [--objectives 0,1]
     mocdqn demo [--out DIR]
 
@@ -175,6 +175,9 @@ def build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--t", type=int, help="time step (default: along the greedy path, else 0)")
     ins.add_argument("--utility", help="score actions with this utility instead of the learner's")
     ins.add_argument("--learner", type=int, help="learner index (multi-policy agents)")
+    ins.add_argument("--truth", action="store_true",
+                     help="also the exact distribution each learned one estimates (the action, then the learner's own greedy "
+                          "policy through the exact model) and the total variation between them")
     ins.add_argument("--json", action="store_true")
 
     fig = sub.add_parser("figure2", help="draw the paper's Figure-2 heatmaps (PNG) from a checkpoint")
@@ -413,10 +416,13 @@ def cmd_inspect(args) -> int:
     if t < 0:
         raise CLIError(f"t: must be >= 0, got {t}")
     dist = agent.return_distribution(obs, accrued, t, utility=args.utility, learner=args.learner)
+    truth = _truth(agent, obs, dist) if args.truth else None
     if args.json:
         out = dist.to_json()
         out["state"] = obs.tolist()
         out["accrued_source"] = source
+        if truth is not None:
+            out["truth"] = [None if x is None else {"points": x[0].tolist(), "probs": x[1].tolist(), "tv": x[2]} for x in truth]
         _print_json(out)
         return 0
     names = agent.task.objective_names
@@ -429,7 +435,28 @@ def cmd_inspect(args) -> int:
         top = np.argsort(dist.probs[a])[::-1][:5]
         atoms = "; ".join(f"{_fmt(dist.atoms[k])}: {dist.probs[a, k]:.3f}" for k in top if dist.probs[a, k] > 0.01)
         print(f"         most probable atoms: {atoms}")
+        if truth is not None and truth[a] is not None:
+            points, probs, tv = truth[a]
+            shown = "; ".join(f"{_fmt(z)}: {p:.3f}" for z, p in sorted(zip(points, probs), key=lambda zp: -zp[1])[:5])
+            print(f"         true: {shown}  (total variation {tv:.4f})")
     return 0
+
+
+def _truth(agent, obs, dist) -> list:
+    """Per action (None if illegal): the exact distribution its learned one estimates, and the TV."""
+    import numpy as np
+
+    from .evaluation import total_variation, true_return_distribution
+
+    task = agent.task
+    state = next((s for s in task.states() if np.array_equal(np.asarray(task.observation(s)), obs)), None)
+    if state is None:
+        raise CLIError(f"state: {obs.tolist()} is not a reachable state of {task.name}")
+    out = []
+    for a in range(dist.probs.shape[0]):
+        truth = true_return_distribution(agent, state, a, dist.accrued, dist.t, learner=dist.learner) if dist.legal[a] else None
+        out.append(None if truth is None else (*truth, total_variation(agent.support, dist.probs[a], *truth)))
+    return out
 
 
 def cmd_figure2(args) -> int:

@@ -98,6 +98,17 @@ def test_train_evaluate_inspect_figure2(capsys, tmp_path):
     code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "2", "--accrued", "1,1", "--t", "1")
     assert code == 0 and "ESR-greedy" in out and "accrued (1, 1) (given)" in out
 
+    # --truth: the toy's s0 by hand (a0 -> (5, 3); a1 -> (11, 1) or (1, 11)), and the TV of each
+    code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "0", "--truth", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["truth"][0]["points"] == [[5.0, 3.0]] and data["truth"][0]["probs"] == [1.0]
+    assert sorted(map(tuple, data["truth"][1]["points"])) == [(1.0, 11.0), (11.0, 1.0)]
+    grid = [0.0] * 144
+    grid[5 * 12 + 3] = 1.0
+    assert data["truth"][0]["tv"] == pytest.approx(0.5 * sum(abs(p - q) for p, q in zip(data["probs"][0], grid)), abs=1e-9)
+    code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "0", "--truth")
+    assert code == 0 and out.count("total variation") == 2 and "true: (5, 3): 1.000" in out
+
     code, _, err = run_main(capsys, "inspect", str(out_dir), "--state", "9")
     assert code == 2 and "state" in err
 
