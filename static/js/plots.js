@@ -241,17 +241,23 @@ export function truthTrace(dist, a, xaxis = "x", yaxis = "y") {
     merged.set(key, hit);
   });
   const rows = [...merged.values()];
+  // a true return beyond the support is drawn on its edge (where the projection puts its mass) as a
+  // diamond; the hover gives where it really is
+  const [ys, xs] = dist.axes;
+  const clip = (v, axis) => Math.min(Math.max(v, Math.min(...axis)), Math.max(...axis));
+  const outside = rows.map((r) => clip(r.x, xs) !== r.x || clip(r.y, ys) !== r.y);
   return {
     type: "scatter",
     mode: "markers",
     name: "true distribution",
-    x: rows.map((r) => r.x),
-    y: rows.map((r) => r.y),
-    customdata: rows.map((r) => r.p),
+    x: rows.map((r) => clip(r.x, xs)),
+    y: rows.map((r) => clip(r.y, ys)),
+    customdata: rows.map((r, n) => [r.p, r.y, r.x, outside[n] ? " (beyond the support: drawn on its edge)" : ""]),
     xaxis,
     yaxis,
-    marker: { symbol: "circle-open", size: rows.map((r) => 8 + 18 * Math.sqrt(r.p)), color: "#f97316", line: { width: 2 } },
-    hovertemplate: `true P = %{customdata:.4f} at (%{y}, %{x})<extra>truth</extra>`,
+    marker: { symbol: outside.map((o) => (o ? "diamond-open" : "circle-open")), size: rows.map((r) => 8 + 18 * Math.sqrt(r.p)),
+      color: "#f97316", line: { width: 2 } },
+    hovertemplate: `true P = %{customdata[0]:.4f} at (%{customdata[1]}, %{customdata[2]})%{customdata[3]}<extra>truth</extra>`,
     showlegend: false,
   };
 }

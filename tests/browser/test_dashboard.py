@@ -184,7 +184,8 @@ def test_true_distribution_is_drawn_on_each_heatmap_as_the_api_gives_it(page, li
 
     def drawn():
         return page.evaluate("""() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map((p) => ({
-            truth: (p.data || []).filter((d) => d.name === 'true distribution').map((d) => ({x: d.x, y: d.y, p: d.customdata})),
+            truth: (p.data || []).filter((d) => d.name === 'true distribution').map((d) => ({
+                x: d.customdata.map((c) => c[2]), y: d.customdata.map((c) => c[1]), p: d.customdata.map((c) => c[0])})),
             title: p.layout.title.text}))""")
 
     for true, shown in zip(api["truth"]["actions"], drawn()):
@@ -560,7 +561,9 @@ def test_plot_builders_on_a_worked_example(page, live_server):
                 const t0 = {points: [[20, 1, 5], [20, 1, 7], [0, 3, 1]], probs: [0.25, 0.25, 0.5], tv: 0.5};
                 const d = {...dist, truth: {actions: [t0, null]}};
                 const t = p.truthTrace(d, 0);
-                return {x: t.x, y: t.y, p: t.customdata, none: p.truthTrace(d, 1), box: p.withTruth([[2, 2], [1, 1]], d, 0)};
+                const far = p.truthTrace({...dist, truth: {actions: [{points: [[-7, 1, 0], [10, 9, 0]], probs: [0.5, 0.5], tv: 1}]}}, 0);
+                return {x: t.x, y: t.y, p: t.customdata.map((c) => c[0]), none: p.truthTrace(d, 1),
+                        box: p.withTruth([[2, 2], [1, 1]], d, 0), far: {x: far.x, y: far.y, symbols: far.marker.symbol}};
             })(),
             withMap: (() => {
                 const grid = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
@@ -593,6 +596,8 @@ def test_plot_builders_on_a_worked_example(page, live_server):
     assert out["withMap"]["offTypes"] == ["heatmap", "scatter"]
     assert out["truth"]["x"] == [1, 3] and out["truth"]["y"] == [20, 0] and out["truth"]["p"] == [0.5, 0.5]
     assert out["truth"]["none"] is None and out["truth"]["box"] == [[0, 2], [1, 3]]
+    # beyond the support (y in 0..20, x in 0..3): drawn on its edge as a diamond
+    assert out["truth"]["far"] == {"x": [1, 3], "y": [0, 10], "symbols": ["diamond-open", "diamond-open"]}
 
 
 def test_threshold_sliders_follow_the_support_and_values_beyond_it_are_flagged(page, live_server):
