@@ -27,7 +27,7 @@ import math
 import statistics
 import threading
 import time
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -274,6 +274,17 @@ def _raise_terminated(signum, frame) -> None:  # noqa: ARG001 - signal handler s
     raise _Terminated(128 + signum)
 
 
+def _feed(running: dict, waiting: Iterator[RunSpec], capacity: int, drain: threading.Event,
+          submit: Callable[[RunSpec], Any]) -> None:
+    """Submit runs from ``waiting`` until ``capacity`` are in flight (``running``: handle -> spec),
+    none once ``drain`` is set: what lets both backends stop between runs."""
+    while len(running) < capacity and not drain.is_set():
+        s = next(waiting, None)
+        if s is None:
+            return
+        running[submit(s)] = s
+
+
 def _local_backend(specs: list[RunSpec], jobs: int, drain: threading.Event | None = None
                    ) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
     """Run ``specs`` in a pool of ``jobs`` worker processes (in this process for one job).
@@ -309,11 +320,7 @@ def _local_backend(specs: list[RunSpec], jobs: int, drain: threading.Event | Non
             running: dict = {}
 
             def fill() -> None:
-                while len(running) < jobs and not drain.is_set():
-                    s = next(waiting, None)
-                    if s is None:
-                        return
-                    running[pool.submit(execute, s.to_json())] = s
+                _feed(running, waiting, jobs, drain, lambda s: pool.submit(execute, s.to_json()))
 
             try:
                 fill()
@@ -363,11 +370,7 @@ def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None, drain: th
         pending: dict = {}
 
         def fill() -> None:
-            while len(pending) < capacity and not drain.is_set():
-                s = next(waiting, None)
-                if s is None:
-                    return
-                pending[remote.remote(s.to_json())] = s
+            _feed(pending, waiting, capacity, drain, lambda s: remote.remote(s.to_json()))
 
         fill()
         while pending:
