@@ -531,13 +531,18 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     and how much each other decision loses (regret = max_a Q*(a) - Q*(greedy), Q* the exact ESR of
     taking the action and acting optimally after). One network pass for all states."""
     agent, task = entry.agent, entry.agent.task
-    rows = [r for r in states_listing(entry)["states"] if not r["terminal"]]
-    start = next(r for r in rows if r["id"] == states_listing(entry)["start"]) if rows else None
-    # who answers (the trained, the nearest or a re-scalarised learner), resolved as /distribution does
-    first = start or rows[0]
+    listing = states_listing(entry)
+    rows = [r for r in listing["states"] if not r["terminal"]]
+    # who answers (the trained, the nearest or a re-scalarised learner), resolved as /distribution does,
+    # at the start (or, were it terminal, the first state with a decision)
+    first = next((r for r in rows if r["id"] == listing["start"]), rows[0] if rows else listing["states"][0])
     dist = service.learned(entry, Query(tuple(first["state"]), np.asarray(first["accrued"], dtype=np.float64),
                                         int(first["t"]), utility, learner, (0, 0)))
     u, idx = dist.utility, dist.learner
+    if not rows:
+        return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
+                "action_names": list(task.action_names), "states": [],
+                "summary": {"states": 0, "optimal": 0, "worst_regret": 0.0, "worst_state": None}}
     obs = np.stack([np.asarray(task.observation(tuple(r["state"]))) for r in rows])
     acc = np.asarray([r["accrued"] for r in rows], dtype=np.float64)
     ts = np.asarray([r["t"] for r in rows])
