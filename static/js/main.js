@@ -1153,7 +1153,15 @@ function wire() {
     writeViewToUrl(app.view);
     refreshPolicy();
   });
-  for (const id of ["utility-contours", "truth"]) $(id).addEventListener("change", () => app.dist && !app.dist.error && renderHeatmaps(app.dist));
+  $("utility-contours").checked = app.view.contours !== false;
+  $("truth").checked = Boolean(app.view.truth);
+  for (const [id, key] of [["utility-contours", "contours"], ["truth", "truth"]]) {
+    $(id).addEventListener("change", () => {
+      app.view[key] = $(id).checked;
+      writeViewToUrl(app.view);
+      if (app.dist && !app.dist.error) renderHeatmaps(app.dist);
+    });
+  }
   $("sweep-form").addEventListener("submit", runSweep);
   $("sweep-param").addEventListener("change", renderSweepControls);
   $("sweep-param2").addEventListener("change", renderSweepControls);

@@ -16,6 +16,8 @@ export function emptyView() {
     compare: null, // {agent, learner}
     sweep: null, // {param, from, to, n, param2, from2, to2, n2}: the parameter sweep last run (param2 null: a line)
     policy: false, // the policy map drawn on the environment
+    contours: true, // the utility's level lines on the heatmaps
+    truth: false, // the true distributions on the heatmaps
   };
 }
 
@@ -169,6 +171,8 @@ export function viewFromQuery(search) {
   }
   view.sweep = parseSweep(q);
   view.policy = q.get("policy") === "1";
+  view.contours = q.get("contours") !== "0";
+  view.truth = q.get("truth") === "1";
   return view;
 }
 
@@ -188,6 +192,8 @@ export function queryFromView(view) {
     q.set("compare", `${view.compare.agent}:${learner}`);
   }
   if (view.policy) q.set("policy", "1");
+  if (view.contours === false) q.set("contours", "0");
+  if (view.truth) q.set("truth", "1");
   const sweep = view.sweep;
   if (sweep && sweep.param) {
     q.set("sweep", [sweep.param, formatNumber(sweep.from), formatNumber(sweep.to), sweep.n].join(":"));

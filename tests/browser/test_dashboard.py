@@ -166,7 +166,7 @@ def test_utility_contours_are_the_apis_utility_map_and_follow_an_edit(page, live
     assert custom == edited["utility_map"]["grid"]
 
     page.uncheck("#utility-contours")
-    assert contours() == [[] for _ in edited["actions"]]
+    assert contours() == [[] for _ in edited["actions"]] and "contours=0" in page.url
     page.check("#utility-contours")
     assert contours()[0] == [edited["utility_map"]["grid"]]
     assert_no_console_errors(page)
@@ -194,8 +194,13 @@ def test_true_distribution_is_drawn_on_each_heatmap_as_the_api_gives_it(page, li
         assert pairs == sorted((z[0], z[1], pytest.approx(p)) for z, p in zip(true["points"], true["probs"]))
         shown_tv = float(shown["title"].split("total variation to the truth ")[1].split("<")[0])
         assert shown_tv == pytest.approx(true["tv"], rel=5e-3, abs=1e-12)
+    assert "truth=1" in page.url
+    page.reload()                                   # part of the link
+    page.wait_for_function("() => document.body.dataset.ready && document.body.dataset.ready !== 'error'")
+    assert page.is_checked("#truth") and all(shown["truth"] for shown in drawn())
     page.uncheck("#truth")
     assert all(not shown["truth"] and "total variation" not in shown["title"] for shown in drawn())
+    assert "truth=1" not in page.url
     assert_no_console_errors(page)
 
 
@@ -485,7 +490,7 @@ def test_view_state_codec_round_trips(page, live_server):
         utilities.forEach((utility, i) => {
             const view = {...s.emptyView(), agent: 'a', learner: 3, state: '2,1', accrued: [8.2, -2], t: 3,
                           pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}, sweep: sweeps[i % 3],
-                          policy: i % 2 === 1};
+                          policy: i % 2 === 1, contours: i !== 2, truth: i === 3};
             out.push([view, s.viewFromQuery(s.queryFromView(view))]);
         });
         // malformed sweeps are dropped, not thrown: too many values, not a number, a second axis repeating the first
