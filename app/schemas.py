@@ -110,6 +110,8 @@ class PolicyState(BaseModel):
     action_values: list[float | None] = Field(description="exact ESR of each action, then acting optimally (illegal: null)")
     regret: float = Field(description="best action value minus the greedy action's (0 when it is optimal)")
     optimal: bool
+    critic_tv: float | None = Field(description="total variation between the greedy action's learned distribution and the "
+                                                "exact one it estimates (the action, then the learner's own greedy policy)")
 
 
 class PolicySummary(BaseModel):
@@ -117,6 +119,9 @@ class PolicySummary(BaseModel):
     optimal: int
     worst_regret: float
     worst_state: str | None
+    median_critic_tv: float | None
+    worst_critic_tv: float | None
+    worst_critic_state: str | None
 
 
 class PolicyResponse(BaseModel):

@@ -529,7 +529,8 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     """The greedy action at every non-terminal listed state (with the listing's accrued and t), next to
     the oracle's exact action values there: which states the agent decides optimally under ``utility``,
     and how much each other decision loses (regret = max_a Q*(a) - Q*(greedy), Q* the exact ESR of
-    taking the action and acting optimally after). One network pass for all states."""
+    taking the action and acting optimally after), and how far the critic's distribution of the greedy
+    action is from the truth it estimates (total variation). One network pass for all states."""
     agent, task = entry.agent, entry.agent.task
     listing = states_listing(entry)
     rows = [r for r in listing["states"] if not r["terminal"]]
@@ -542,31 +543,50 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     if not rows:
         return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
                 "action_names": list(task.action_names), "states": [],
-                "summary": {"states": 0, "optimal": 0, "worst_regret": 0.0, "worst_state": None}}
+                "summary": {"states": 0, "optimal": 0, "worst_regret": 0.0, "worst_state": None,
+                            "median_critic_tv": None, "worst_critic_tv": None, "worst_critic_state": None}}
     obs = np.stack([np.asarray(task.observation(tuple(r["state"]))) for r in rows])
     acc = np.asarray([r["accrued"] for r in rows], dtype=np.float64)
     ts = np.asarray([r["t"] for r in rows])
     with entry.lock, torch.inference_mode():
         scores = agent.scores(obs, acc, ts, utilities=[u], learner=idx)                  # [B, A], illegal -inf
+        probs = agent.probs(agent.features(obs, acc.astype(np.float32), ts), idx).double().numpy()   # [B, A, K]
     greedy = torch.argmax(scores, dim=1).tolist()
     legal = torch.isfinite(scores).numpy()
+    # the critic's error on each greedy action: its learned distribution against the truth (the action,
+    # then the learner's own greedy policy); the listing's walks in lockstep first, then memo look-ups
+    own = dist.learner_utility
+    with entry.lock, torch.inference_mode():
+        starts = [(nxt, np.asarray(r["accrued"]) + np.asarray(task.gamma) ** r["t"] * np.asarray(reward, dtype=np.float64), r["t"] + 1)
+                  for r, a in zip(rows, greedy) for _, nxt, reward, ended in task.transitions(tuple(r["state"]), a) if not ended]
+        prefetch_decisions(entry, own, idx, starts, service.decisions)
+        decide = _memo_decide(entry, own, idx, service.decisions)
+        critic = []
+        for r, a, p in zip(rows, greedy, probs):
+            truth = true_return_distribution(agent, tuple(r["state"]), a, r["accrued"], r["t"], learner=idx, decide=decide)
+            critic.append(None if truth is None else round(total_variation(agent.support, p[a], *truth), 6))
     # solve once from the start: the listed states' nodes are then in the oracle's memo
     service.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
     out = []
-    for r, a, ok in zip(rows, greedy, legal):
+    for r, a, ok, tv in zip(rows, greedy, legal, critic):
         q = service.oracles.action_values(task, u, tuple(r["state"]), r["accrued"], r["t"])
         q = np.where(ok, q, -np.inf)
         best = float(q.max())
         optimal = [b for b in range(len(q)) if ok[b] and attains_optimum(float(q[b]), best)]
         out.append({"id": r["id"], "state": r["state"], "accrued": r["accrued"], "t": r["t"], "greedy_action": int(a),
                     "optimal_actions": optimal, "action_values": [_finite(x) for x in q],
-                    "regret": 0.0 if a in optimal else best - float(q[a]), "optimal": a in optimal})
+                    "regret": 0.0 if a in optimal else best - float(q[a]), "optimal": a in optimal, "critic_tv": tv})
     worst = max(out, key=lambda x: x["regret"], default=None)
+    tvs = [x["critic_tv"] for x in out if x["critic_tv"] is not None]
+    worst_tv = max((x for x in out if x["critic_tv"] is not None), key=lambda x: x["critic_tv"], default=None)
     return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
             "action_names": list(task.action_names), "states": out,
             "summary": {"states": len(out), "optimal": sum(x["optimal"] for x in out),
                         "worst_regret": worst["regret"] if worst else 0.0,
-                        "worst_state": worst["id"] if worst and worst["regret"] > 0 else None}}
+                        "worst_state": worst["id"] if worst and worst["regret"] > 0 else None,
+                        "median_critic_tv": float(np.median(tvs)) if tvs else None,
+                        "worst_critic_tv": worst_tv["critic_tv"] if worst_tv else None,
+                        "worst_critic_state": worst_tv["id"] if worst_tv else None}}
 
 
 def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mocdqn.Utility, value: float,

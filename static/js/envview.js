@@ -240,7 +240,8 @@ export class EnvView {
       const kind = row.optimal ? "ok" : "miss";
       const greedy = actionNames[row.greedy_action] ?? `a${row.greedy_action}`;
       const best = row.optimal_actions.map((a) => actionNames[a] ?? `a${a}`).join(" or ");
-      const text = row.optimal ? `${row.id}: greedy ${greedy} is optimal` : `${row.id}: greedy ${greedy}, optimal ${best} (regret ${Number(row.regret.toPrecision(3))})`;
+      const critic = row.critic_tv === null || row.critic_tv === undefined ? "" : `; critic's TV to the truth ${Number(row.critic_tv.toPrecision(2))}`;
+      const text = (row.optimal ? `${row.id}: greedy ${greedy} is optimal` : `${row.id}: greedy ${greedy}, optimal ${best} (regret ${Number(row.regret.toPrecision(3))})`) + critic;
       let mark;
       if (this.layout.kind === "grid") {
         mark = el("text", { x: pos[0] + CELL / 2 - 7, y: pos[1] + CELL / 2 - 3, class: `policy-mark ${kind}` }, this.policyLayer);

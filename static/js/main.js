@@ -267,11 +267,14 @@ async function refreshPolicy() {
   app.envView.setPolicy(map.states, map.action_names);
   $("policy-csv").disabled = false;
   const { states, optimal, worst_regret: worst, worst_state: where } = map.summary;
+  const { median_critic_tv: medianTv, worst_critic_tv: worstTv, worst_critic_state: worstTvAt } = map.summary;
   const summary = $("policy-summary");
   summary.dataset.optimal = String(optimal);
   summary.dataset.states = String(states);
   summary.textContent = `Greedy action optimal at ${optimal} of ${states} states (each with its listed accrued return and time)` +
-    (where ? `; the largest regret, ${plots.fmt(worst)}, at ${where}.` : ".");
+    (where ? `; the largest regret, ${plots.fmt(worst)}, at ${where}` : "") +
+    (medianTv === null || medianTv === undefined ? "." : `. The critic's error on the greedy action (total variation to the true ` +
+      `distribution): median ${plots.fmt(medianTv, 2)}, largest ${plots.fmt(worstTv, 2)} at ${worstTvAt}.`);
 }
 
 function exportPolicyCsv() {

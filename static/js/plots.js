@@ -719,12 +719,13 @@ export function sweepCsv(sweep) {
   return [header, ...rows].map((row) => row.map(quote).join(",")).join("\n") + "\n";
 }
 
-/** The policy map as CSV (POST /policy): per state its conditioning, greedy and optimal actions, regret, Q*. */
+/** The policy map as CSV (POST /policy): per state its conditioning, greedy and optimal actions, regret,
+ * the critic's total variation on the greedy action, Q* of every action. */
 export function policyCsv(map) {
   const names = map.action_names;
-  const header = ["state", "accrued", "t", "greedy_action", "optimal", "optimal_actions", "regret", ...names.map((n) => `q_${n}`)];
+  const header = ["state", "accrued", "t", "greedy_action", "optimal", "optimal_actions", "regret", "critic_tv", ...names.map((n) => `q_${n}`)];
   const quote = (x) => (/[",\n]/.test(String(x)) ? `"${String(x).replaceAll('"', '""')}"` : String(x));
   const rows = map.states.map((s) => [s.id, s.accrued.join(" "), s.t, names[s.greedy_action], s.optimal,
-    s.optimal_actions.map((a) => names[a]).join(" "), s.regret, ...s.action_values.map((v) => v ?? "")]);
+    s.optimal_actions.map((a) => names[a]).join(" "), s.regret, s.critic_tv ?? "", ...s.action_values.map((v) => v ?? "")]);
   return [header, ...rows].map((row) => row.map(quote).join(",")).join("\n") + "\n";
 }

@@ -221,6 +221,7 @@ def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(pag
     assert marks() == {row["id"]: row["optimal"] for row in api["states"]}
     summary = api["summary"]
     assert f"optimal at {summary['optimal']} of {summary['states']} states" in page.inner_text("#policy-summary")
+    assert f"at {summary['worst_critic_state']}." in page.inner_text("#policy-summary")
     assert "policy=1" in page.url
 
     with page.expect_response(lambda r: r.url.endswith("/policy")) as response:
@@ -234,8 +235,9 @@ def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(pag
     with page.expect_download() as download:
         page.click("#policy-csv")
     rows = list(csv.reader(io.StringIO(Path(download.value.path()).read_text())))
-    assert rows[0][:7] == ["state", "accrued", "t", "greedy_action", "optimal", "optimal_actions", "regret"]
-    assert rows[0][7:] == [f"q_{n}" for n in edited["action_names"]]
+    assert rows[0][:8] == ["state", "accrued", "t", "greedy_action", "optimal", "optimal_actions", "regret", "critic_tv"]
+    assert rows[0][8:] == [f"q_{n}" for n in edited["action_names"]]
+    assert [float(r[7]) for r in rows[1:]] == pytest.approx([row["critic_tv"] for row in edited["states"]])
     assert [r[0] for r in rows[1:]] == [row["id"] for row in edited["states"]]
     assert [r[4] for r in rows[1:]] == [str(row["optimal"]).lower() for row in edited["states"]]
     assert [float(r[6]) for r in rows[1:]] == pytest.approx([row["regret"] for row in edited["states"]])

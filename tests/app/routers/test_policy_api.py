@@ -33,6 +33,8 @@ def test_every_listed_state_is_what_distribution_and_a_fresh_oracle_say(client, 
         one = client.post(f"/api/agents/{agent}/distribution", json={
             "state": row["state"], "accrued": row["accrued"], "t": row["t"], "utility": utility}).json()
         assert row["greedy_action"] == one["greedy_action"]
+        # the critic's error on the greedy action: /distribution's truth for it
+        assert row["critic_tv"] == pytest.approx(one["truth"]["actions"][row["greedy_action"]]["tv"], abs=2e-6)
         q = oracle.action_values(tuple(row["state"]), row["accrued"], row["t"])
         legal = [a["legal"] for a in one["actions"]]
         best = max(v for v, ok in zip(q, legal) if ok)
@@ -44,6 +46,10 @@ def test_every_listed_state_is_what_distribution_and_a_fresh_oracle_say(client, 
     assert summary["states"] == len(body["states"]) and summary["optimal"] == sum(s["optimal"] for s in body["states"])
     assert summary["worst_regret"] == pytest.approx(max(s["regret"] for s in body["states"]))
     assert (summary["worst_state"] is None) is (summary["worst_regret"] == 0)
+    tvs = [s["critic_tv"] for s in body["states"]]
+    assert summary["median_critic_tv"] == pytest.approx(float(np.median(tvs)))
+    assert summary["worst_critic_tv"] == max(tvs)
+    assert next(s for s in body["states"] if s["id"] == summary["worst_critic_state"])["critic_tv"] == max(tvs)
 
 
 def test_toy_start_against_the_hand_values(client):
