@@ -260,32 +260,37 @@ def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, le
     return None if value is None else _finite(value)
 
 
+def true_returns(entry: AgentEntry, learner: int, decisions: LRU, queries) -> list:
+    """`mocdqn.evaluation.true_return_distribution` at each ``(state, accrued, t, action)`` of
+    ``queries`` for one learner (its own greedy policy after the action): ``(points, probs)`` or None.
+    The walks from every query's successors go first in lockstep (one network pass per step for all
+    of them, `prefetch_decisions`); the exact walks then read their decisions from the memo."""
+    agent, task = entry.agent, entry.agent.task
+    own = agent.utilities[learner]
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    starts = [(nxt, np.asarray(acc, dtype=np.float64) + gamma ** t * np.asarray(reward, dtype=np.float64), t + 1)
+              for state, acc, t, a in queries for _, nxt, reward, ended in task.transitions(tuple(state), a) if not ended]
+    prefetch_decisions(entry, own, learner, starts, decisions)
+    decide = _memo_decide(entry, own, learner, decisions)
+    return [true_return_distribution(agent, tuple(state), a, acc, t, learner=learner, decide=decide) for state, acc, t, a in queries]
+
+
 def true_distributions(entry: AgentEntry, q: Query, dist: mocdqn.ReturnDistribution, decisions: LRU) -> dict:
-    """Per legal action, what its learned distribution estimates, exactly
-    (`mocdqn.evaluation.true_return_distribution`: take it, then the answering learner's own greedy
-    policy): the return points and their probabilities, E[Z] and the total variation between the
-    learned distribution and the truth projected on the same grid (the critic's error, 0..1); None for
-    an illegal action or a tree too large.
+    """Per legal action, what its learned distribution estimates, exactly (`true_returns`: take it,
+    then the answering learner's own greedy policy): the return points and their probabilities, E[Z]
+    and the total variation between the learned distribution and the truth projected on the same
+    grid (the critic's error, 0..1); None for an illegal action or a tree too large.
     """
-    task, agent = entry.agent.task, entry.agent
-    gamma_t = np.asarray(task.gamma, dtype=np.float64) ** q.t
-    acc = q.accrued.astype(np.float64)
-    # every action's walk in lockstep first (one network pass per step for all of them); the walks
-    # below then read their decisions from the memo
-    starts = [(nxt, acc + gamma_t * np.asarray(reward, dtype=np.float64), q.t + 1)
-              for a in range(dist.probs.shape[0]) if dist.legal[a]
-              for _, nxt, reward, ended in task.transitions(q.state, a) if not ended]
-    prefetch_decisions(entry, dist.learner_utility, dist.learner, starts, decisions)
-    decide = _memo_decide(entry, dist.learner_utility, dist.learner, decisions)
+    legal = [a for a in range(dist.probs.shape[0]) if dist.legal[a]]
+    found = dict(zip(legal, true_returns(entry, dist.learner, decisions, [(q.state, q.accrued, q.t, a) for a in legal])))
     actions = []
     for a in range(dist.probs.shape[0]):
-        truth = true_return_distribution(agent, q.state, a, acc, q.t, learner=dist.learner, decide=decide) \
-            if dist.legal[a] else None
+        truth = found.get(a)
         if truth is None:
             actions.append(None)
             continue
         points, mass = truth
-        tv = total_variation(agent.support, dist.probs[a], points, mass)
+        tv = total_variation(entry.agent.support, dist.probs[a], points, mass)
         actions.append({"points": points.tolist(), "probs": mass.tolist(), "expected_return": (mass @ points).tolist(),
                         "tv": round(tv, 6)})
     return {"learner": dist.learner, "learner_utility": dist.learner_utility.spec, "actions": actions}
@@ -337,14 +342,9 @@ def threshold_odds(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, truth: di
         met = th.met(value, returns).astype(np.float64)                                     # [K]
         learned = [(_finite(round(float(dist.probs[a].astype(np.float64) @ met), 6)) if dist.legal[a] else None)
                    for a in range(dist.probs.shape[0])]
-        true = []
-        for a in range(dist.probs.shape[0]):
-            t_a = (truth or {}).get("actions", [None] * dist.probs.shape[0])[a]
-            if t_a is None:
-                true.append(None)
-                continue
-            g = acc[None] + gamma_t[None] * np.asarray(t_a["points"], dtype=np.float64)
-            true.append(round(float(np.asarray(t_a["probs"]) @ th.met(value, g)), 6))
+        true = [None if t_a is None else round(float(np.asarray(t_a["probs"]) @ th.met(
+                    value, acc[None] + gamma_t[None] * np.asarray(t_a["points"], dtype=np.float64))), 6)
+                for t_a in (truth["actions"] if truth else [None] * dist.probs.shape[0])]
         x = th.label or task.objective_names[th.objective]
         short = x.split(" (")[0]    # "steps taken (-time)" -> "steps taken"
         out.append({"param": name, "value": value, "passes": th.passes, "of": x,
@@ -554,17 +554,11 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     greedy = torch.argmax(scores, dim=1).tolist()
     legal = torch.isfinite(scores).numpy()
     # the critic's error on each greedy action: its learned distribution against the truth (the action,
-    # then the learner's own greedy policy); the listing's walks in lockstep first, then memo look-ups
-    own = dist.learner_utility
+    # then the learner's own greedy policy)
     with entry.lock, torch.inference_mode():
-        starts = [(nxt, np.asarray(r["accrued"]) + np.asarray(task.gamma) ** r["t"] * np.asarray(reward, dtype=np.float64), r["t"] + 1)
-                  for r, a in zip(rows, greedy) for _, nxt, reward, ended in task.transitions(tuple(r["state"]), a) if not ended]
-        prefetch_decisions(entry, own, idx, starts, service.decisions)
-        decide = _memo_decide(entry, own, idx, service.decisions)
-        critic = []
-        for r, a, p in zip(rows, greedy, probs):
-            truth = true_return_distribution(agent, tuple(r["state"]), a, r["accrued"], r["t"], learner=idx, decide=decide)
-            critic.append(None if truth is None else round(total_variation(agent.support, p[a], *truth), 6))
+        truths = true_returns(entry, idx, service.decisions, [(r["state"], r["accrued"], r["t"], a) for r, a in zip(rows, greedy)])
+    critic = [None if truth is None else round(total_variation(agent.support, p[a], *truth), 6)
+              for truth, a, p in zip(truths, greedy, probs)]
     # solve once from the start: the listed states' nodes are then in the oracle's memo
     service.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
     out = []
