@@ -442,6 +442,39 @@ def cmd_inspect(args) -> int:
     return 0
 
 
+def _remaining(specs, stored: dict) -> str:
+    """"N stored, M to run", and what the rest costs, estimated from the stored runs of the same
+    algorithm, environment, utilities and budget (their median wall-clock)."""
+    import statistics
+
+    def kind(s):
+        return (s.algo, s.env, tuple(s.utilities), s.steps, json.dumps(s.task, sort_keys=True))
+
+    walls: dict = {}
+    for s in specs:
+        if stored[s.run_id] is not None:
+            walls.setdefault(kind(s), []).append(float(stored[s.run_id]["wall_s"]))
+    todo = [s for s in specs if stored[s.run_id] is None]
+    # a utility's first run is estimated from the same algorithm's runs on other utilities, if any
+    by_algo: dict = {}
+    for (algo, env, _, steps, task), w in walls.items():
+        by_algo.setdefault((algo, env, steps, task), []).extend(w)
+    known, unknown = 0.0, 0
+    for s in todo:
+        w = walls.get(kind(s)) or by_algo.get((s.algo, s.env, s.steps, json.dumps(s.task, sort_keys=True)))
+        if w:
+            known += statistics.median(w)
+        else:
+            unknown += 1
+    text = f"{len(specs) - len(todo)} stored, {len(todo)} to run"
+    if todo and known:
+        text += (f"; about {known / 3600:.1f} core-hours for {len(todo) - unknown} of them at the stored runs' median "
+                 f"wall-clock" + (f", {unknown} with no stored run to go by" if unknown else ""))
+    elif todo:
+        text += "; no stored run to estimate their cost by"
+    return text
+
+
 def _truth(agent, obs, dist) -> list:
     """Per action (None if illegal): the exact distribution its learned one estimates, and the TV."""
     import numpy as np
@@ -539,9 +572,11 @@ def cmd_reproduce(args) -> int:
     specs = plan(args.experiment, seeds=args.seeds, quick=args.quick)
     out = Path(args.out)
     if args.list:
+        stored = {s.run_id: load_result(out, s) for s in specs}
         for s in specs:
-            state = "stored" if load_result(out, s) is not None else "to run"
+            state = "stored" if stored[s.run_id] is not None else "to run"
             print(f"{s.run_id:<45} {s.env:<18} {s.steps:>9,} steps  {state}")
+        print(_remaining(specs, stored))
         return 0
     jobs = args.jobs if args.jobs is not None else max(1, min(os.cpu_count() or 1, len(specs)))
     t0 = time.perf_counter()

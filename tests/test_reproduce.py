@@ -92,10 +92,23 @@ def test_cli_rejects_an_unknown_experiment(capsys):
 
 def test_cli_list_shows_the_plan_and_what_is_stored(tmp_path, capsys):
     assert cli_main(["reproduce", "fig3b", "--quick", "--list", "--out", str(tmp_path)]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
+    *lines, footer = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == len(plan("fig3b", quick=True))
     assert all(line.endswith("to run") for line in lines)
     assert any(line.startswith("fig3b/mo-cdqn/seed-0") and "40,000 steps" in line for line in lines)
+    assert footer == f"0 stored, {len(lines)} to run; no stored run to estimate their cost by"
+
+
+def test_list_estimates_the_rest_from_the_stored_runs_of_the_same_kind():
+    from mocdqn.cli import _remaining
+
+    specs = plan("fig3b", quick=True)
+    stored = {s.run_id: None for s in specs}
+    first = next(s for s in specs if s.algo == "mo-cdqn")
+    stored[first.run_id] = {"wall_s": 3600.0}
+    same = sum(s.algo == "mo-cdqn" for s in specs) - 1
+    assert _remaining(specs, stored) == (f"1 stored, {len(specs) - 1} to run; about {same:.1f} core-hours for {same} of them at "
+                                         f"the stored runs' median wall-clock, {len(specs) - 1 - same} with no stored run to go by")
 
 
 # ------------------------------------------------------------------------------------ small sweeps
