@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import tempfile
+import sys
 import time
 from pathlib import Path
 
-import torch
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _app import agents_argument, app_client  # noqa: E402
 
 CASES = [
     # agent, utility for repeat r
@@ -30,18 +31,11 @@ CASES = [
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--agents-dir", type=Path, default=Path(__file__).resolve().parents[1] / "agents")
+    agents_argument(p)
     args = p.parse_args()
-    torch.set_num_threads(1)
-    from fastapi.testclient import TestClient
-
-    from app.main import create_app
-    from app.settings import Settings
-
-    settings = Settings(agents_dir=args.agents_dir, checkpoints_dir=Path(tempfile.mkdtemp()), viser_port=0)
     print(f"{'agent':<22}{'states':>7} | {'/policy (s)':>11} {'per-state /distribution (s)':>28} {'speed-up':>9} |"
           f" {'/policy KiB':>12} {'distributions KiB':>18}")
-    with TestClient(create_app(settings)) as client:
+    with app_client(args.agents_dir) as client:
         for agent, make in CASES:
             listing = client.get(f"/api/agents/{agent}/states").json()
             rows = [s for s in listing["states"] if not s["terminal"]]

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import tempfile
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _app import agents_argument, app_client  # noqa: E402
 
 CASES = [
     # agent, base utility, param, lo, hi, make the utility for a value
@@ -33,18 +35,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--values", type=int, default=21)
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--agents-dir", type=Path, default=Path(__file__).resolve().parents[1] / "agents")
+    agents_argument(p)
     args = p.parse_args()
-    torch.set_num_threads(1)
-    from fastapi.testclient import TestClient
-
-    from app.main import create_app
-    from app.settings import Settings
-
-    settings = Settings(agents_dir=args.agents_dir, checkpoints_dir=Path(tempfile.mkdtemp()), viser_port=0)
     print(f"{'agent':<22}{'param':>7}{'values':>7} | {'sweep (s)':>10} {'per-value /distribution (s)':>28} {'speed-up':>9} |"
           f" {'sweep KiB':>10} {'distributions KiB':>18}")
-    with TestClient(create_app(settings)) as client:
+    with app_client(args.agents_dir) as client:
         for agent, base, param, lo, hi, make in CASES:
             t_sweep, t_each, kb_sweep, kb_each = [], [], [], []
             for r in range(args.repeats):
