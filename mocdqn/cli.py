@@ -204,7 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--backend", default="local", help="local (process pool) or ray")
     rep.add_argument("--address", default=None, help="ray cluster address (default: start a local Ray instance)")
     rep.add_argument("--out", default="results", help="output folder (default results; rerun to resume)")
-    rep.add_argument("--list", action="store_true", help="print the planned runs and which are stored, run nothing")
+    rep.add_argument("--list", action="store_true", help="print the planned runs and which are stored (with their "
+                                                        "results so far), run nothing")
+    rep.add_argument("--markdown", action="store_true", help="with --list: the stored runs as a Markdown table")
 
     srv = sub.add_parser("serve", help="start the dashboard (HTTP API + viser 3-D view)")
     srv.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, loopback)")
@@ -567,15 +569,26 @@ def cmd_reproduce(args) -> int:
     import signal
     import threading
 
-    from .reproduce import load_result, plan, run_sweep
+    from .reproduce import describe_progress, load_result, plan, progress_markdown, run_progress, run_sweep
 
     specs = plan(args.experiment, seeds=args.seeds, quick=args.quick)
     out = Path(args.out)
+    if args.markdown and not args.list:
+        raise CLIError("markdown: only with --list")
     if args.list:
         stored = {s.run_id: load_result(out, s) for s in specs}
+        if args.markdown:
+            print(progress_markdown(specs, stored), end="")
+            print(f"\n({_remaining(specs, stored)})")
+            return 0
         for s in specs:
-            state = "stored" if stored[s.run_id] is not None else "to run"
-            print(f"{s.run_id:<45} {s.env:<18} {s.steps:>9,} steps  {state}")
+            line = f"{s.run_id:<45} {s.env:<18} {s.steps:>9,} steps  "
+            if stored[s.run_id] is None:
+                print(line + "to run")
+            else:
+                p = run_progress(s, stored[s.run_id])
+                final, when = describe_progress(p)
+                print(line + f"stored  {final}; 0.99: {when}; {p['wall_s']:,.0f} s")
         print(_remaining(specs, stored))
         return 0
     jobs = args.jobs if args.jobs is not None else max(1, min(os.cpu_count() or 1, len(specs)))

@@ -629,6 +629,71 @@ def _fmt_step(s: int | None) -> str:
     return "not reached" if s is None else f"{s:,}"
 
 
+def _fmt_k(s: int) -> str:
+    return f"{s // 1000}k" if s % 1000 == 0 else f"{s:,}"
+
+
+def run_progress(spec: RunSpec, result: dict, fraction: float = 0.99) -> dict:
+    """One stored run at a glance, for a sweep still in progress: the final fraction of the
+    exact optimum per learner, the first evaluation with every learner at ``fraction``
+    (``reached``), the step from which no evaluation fell below it again (``settled``, None if
+    the last one is below) and the wall-clock."""
+    worst: dict[int, float] = {}
+    final: dict[str, float] = {}
+    last = max(int(row["steps"]) for row in result["curve"])
+    for row in result["curve"]:
+        s = int(row["steps"])
+        worst[s] = min(worst.get(s, math.inf), float(row["fraction"]))
+        if s == last:
+            final[row["utility"]] = float(row["fraction"])
+    steps = sorted(worst)
+    settled = None
+    for s in reversed(steps):
+        if worst[s] < fraction:
+            break
+        settled = s
+    return {"run": spec.run_id, "steps": spec.steps, "shared": spec.algo == "distributed",
+            "final": [(u, final[u]) for u in spec.utilities if u in final],
+            "reached": first_step_at(result, fraction), "settled": settled, "wall_s": float(result["wall_s"])}
+
+
+def describe_progress(p: dict) -> tuple[str, str]:
+    """``run_progress``'s final fractions and when 0.99 was reached, as words: ("u1 only: 0.8074",
+    "15k (and never below after)")."""
+    if len(p["final"]) == 1:
+        u, f = p["final"][0]
+        name = f"u{TABLE1_UTILITIES.index(u) + 1}" if p["run"].startswith("table1/") and u in TABLE1_UTILITIES else u
+        final = f"{name} only: {f:.4f}" if p["run"].startswith("table1/") else f"{f:.4f}"
+    else:
+        final = ", ".join(f"{f:.4f}" for _, f in p["final"])
+    reached, settled = p["reached"], p["settled"]
+    if reached is None:
+        when = "never"
+    elif settled == reached:
+        when = f"{_fmt_k(reached)} (and never below after)"
+    elif settled is not None:
+        when = f"first at {_fmt_k(reached)}, for good from {_fmt_k(settled)}"
+    else:
+        when = f"first at {_fmt_k(reached)}, but below 0.99 at the end"
+    return final, when
+
+
+def progress_markdown(specs: Sequence[RunSpec], stored: dict[str, dict | None]) -> str:
+    """The stored runs of a sweep in progress as a Markdown table (``mocdqn reproduce ... --list
+    --markdown``): per run its budget, final fractions of the exact optimum, when every learner
+    first reached 0.99 of it, and its wall-clock."""
+    lines = ["| run | steps | final fraction of the exact optimum | every learner >= 0.99 from | wall-clock |",
+             "|---|---|---|---|---|"]
+    for s in specs:
+        if stored.get(s.run_id) is None:
+            continue
+        p = run_progress(s, stored[s.run_id])
+        final, when = describe_progress(p)
+        lines.append(f"| `{p['run']}` | {p['steps']:,}{' shared' if p['shared'] else ''} | {final} | {when} "
+                     f"| {p['wall_s']:,.0f} s |")
+    return "\n".join(lines) + "\n"
+
+
 def results_markdown(complete: dict[str, list[dict]]) -> str:
     """One Markdown report of every complete experiment: per algorithm (and utility) the budget,
     the final greedy ESR (median and quartiles over seeds) against the exact optimum, when the

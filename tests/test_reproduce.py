@@ -111,6 +111,58 @@ def test_list_estimates_the_rest_from_the_stored_runs_of_the_same_kind():
                                          f"the stored runs' median wall-clock, {len(specs) - 1 - same} with no stored run to go by")
 
 
+def _stored(spec, fractions_by_step, wall=700.0):
+    """A result as a sweep stores it: one curve row per evaluation and learner."""
+    curve = [{"steps": step, "learner": i, "utility": u, "greedy_esr": f, "optimum": 1.0, "fraction": f}
+             for step, fs in fractions_by_step for i, (u, f) in enumerate(zip(spec.utilities, fs))]
+    return {"version": 1, "spec": spec.to_json(), "key": spec.key(), "curve": curve, "wall_s": wall,
+            "first_action": [0] * len(spec.utilities), "distributions": []}
+
+
+def test_progress_of_a_stored_run_names_when_it_reached_and_kept_the_optimum():
+    from mocdqn.reproduce import describe_progress, run_progress
+
+    specs = plan("table1")
+    one = _by(specs, algo="eupg", tag="u2")[0]
+    dist = _by(specs, algo="distributed")[0]
+
+    def words(spec, curve):
+        return describe_progress(run_progress(spec, _stored(spec, curve)))
+
+    assert words(one, [(5000, [0.5]), (10000, [0.995]), (15000, [1.0])]) == ("u2 only: 1.0000", "10k (and never below after)")
+    assert words(one, [(5000, [0.995]), (10000, [0.9]), (15000, [1.0])]) == ("u2 only: 1.0000", "first at 5k, for good from 15k")
+    assert words(one, [(5000, [0.995]), (10000, [0.9])]) == ("u2 only: 0.9000", "first at 5k, but below 0.99 at the end")
+    assert words(one, [(5000, [0.5]), (10000, [0.9768])]) == ("u2 only: 0.9768", "never")
+    # the shared run: every learner must be at 0.99; the final fractions in utility order
+    five = [(5000, [1.0, 1.0, 0.98, 1.0, 1.0]), (10000, [1.0, 0.99, 1.0, 1.0, 0.995])]
+    assert words(dist, five) == ("1.0000, 0.9900, 1.0000, 1.0000, 0.9950", "10k (and never below after)")
+    fig3c = plan("fig3c")[0]
+    assert words(fig3c, [(2500, [0.991]), (5000, [0.999])]) == ("0.9990", "2,500 (and never below after)")
+
+
+def test_cli_list_markdown_tables_the_stored_runs(tmp_path, capsys):
+    from mocdqn.reproduce import _write_result
+
+    specs = plan("table1")
+    dist, eupg = _by(specs, algo="distributed", seed=1)[0], _by(specs, algo="eupg", tag="u1", seed=0)[0]
+    _write_result(tmp_path, dist, _stored(dist, [(5000, [0.9] * 5), (10000, [1.0] * 5)], wall=1327.4))
+    _write_result(tmp_path, eupg, _stored(eupg, [(5000, [0.8074])], wall=342.0))
+    assert cli_main(["reproduce", "table1", "--list", "--markdown", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[:2] == ["| run | steps | final fraction of the exact optimum | every learner >= 0.99 from | wall-clock |",
+                       "|---|---|---|---|---|"]
+    assert out[2:4] == ["| `table1/distributed/seed-1` | 500,000 shared | 1.0000, 1.0000, 1.0000, 1.0000, 1.0000 "
+                        "| 10k (and never below after) | 1,327 s |",
+                        "| `table1/eupg-u1/seed-0` | 1,000,000 | u1 only: 0.8074 | never | 342 s |"]
+    assert out[-1].startswith(f"(2 stored, {len(specs) - 2} to run; about ")
+    # the plain listing carries the same words
+    assert cli_main(["reproduce", "table1", "--list", "--out", str(tmp_path)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("table1/eupg-u1/seed-0 "))
+    assert line.endswith("stored  u1 only: 0.8074; 0.99: never; 342 s")
+    assert cli_main(["reproduce", "table1", "--markdown", "--out", str(tmp_path)]) == 2
+    assert "markdown: only with --list" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------------------------------ small sweeps
 def _toy_specs(steps=200):
     return [RunSpec("fig3a", algo, "toy", ("product",), steps, seed, 50, 20)
