@@ -569,7 +569,7 @@ def cmd_reproduce(args) -> int:
     import signal
     import threading
 
-    from .reproduce import describe_progress, load_result, plan, progress_markdown, run_progress, run_sweep
+    from .reproduce import describe_progress, load_result, plan, progress_markdown, run_progress, run_sweep, table1_markdown
 
     specs = plan(args.experiment, seeds=args.seeds, quick=args.quick)
     out = Path(args.out)
@@ -580,6 +580,11 @@ def cmd_reproduce(args) -> int:
         if args.markdown:
             print(progress_markdown(specs, stored), end="")
             print(f"\n({_remaining(specs, stored)})")
+            table1 = [s for s in specs if s.experiment == "table1"]
+            done = [stored[s.run_id] for s in table1 if stored[s.run_id] is not None]
+            if done:
+                print("\nTable 1 so far:\n")
+                print(table1_markdown(done, seeds_planned=max(s.seed for s in table1) + 1), end="")
             return 0
         for s in specs:
             line = f"{s.run_id:<45} {s.env:<18} {s.steps:>9,} steps  "

@@ -721,9 +721,11 @@ def results_markdown(complete: dict[str, list[dict]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def table1_markdown(results: list[dict]) -> str:
+def table1_markdown(results: list[dict], seeds_planned: int | None = None) -> str:
     """Table 1: one row per utility, the exact optimum, and per algorithm the median final
-    greedy ESR over seeds with its fraction of the optimum (from :func:`summarise`)."""
+    greedy ESR over seeds with its fraction of the optimum (from :func:`summarise`).
+
+    With ``seeds_planned`` (a sweep in progress), a cell over fewer seeds says how many it has."""
     cell: dict[tuple[str, str], dict] = {}
     optimum: dict[str, float] = {}
     steps: dict[str, int] = {}
@@ -742,11 +744,14 @@ def table1_markdown(results: list[dict]) -> str:
         cells = [f"u{i} `{u}`", f"{optimum[u]:.4f}" if u in optimum else "-"]
         for a in algos:
             row = cell.get((a, u))
-            cells.append("-" if row is None else f"{row['median']:.4f} ({row['median_fraction']:.3f})")
+            part = (f"; {row['seeds']} of {seeds_planned} seeds" if row is not None and seeds_planned
+                    and row["seeds"] < seeds_planned else "")
+            cells.append("-" if row is None else f"{row['median']:.4f} ({row['median_fraction']:.3f}{part})")
         lines.append("| " + " | ".join(cells) + " |")
-    n = ", ".join(f"{LABELS[a]} {seeds[a]}" for a in algos)
+    n = f"{seeds_planned} planned per cell" if seeds_planned else ", ".join(f"{LABELS[a]} {seeds[a]}" for a in algos)
     lines += ["", f"Median over seeds ({n}) of the final greedy ESR on Fruit-Tree depth 7, objectives 0 and 1, "
-                  "gamma 0.99; in brackets the fraction of the exact optimum (1 = optimal)."]
+                  "gamma 0.99; in brackets the fraction of the exact optimum (1 = optimal)"
+                  + ("; a dash: no seed stored yet." if seeds_planned else ".")]
     return "\n".join(lines) + "\n"
 
 

@@ -154,7 +154,12 @@ def test_cli_list_markdown_tables_the_stored_runs(tmp_path, capsys):
     assert out[2:4] == ["| `table1/distributed/seed-1` | 500,000 shared | 1.0000, 1.0000, 1.0000, 1.0000, 1.0000 "
                         "| 10k (and never below after) | 1,327 s |",
                         "| `table1/eupg-u1/seed-0` | 1,000,000 | u1 only: 0.8074 | never | 342 s |"]
-    assert out[-1].startswith(f"(2 stored, {len(specs) - 2} to run; about ")
+    assert out[5].startswith(f"(2 stored, {len(specs) - 2} to run; about ")
+    # and Table 1 as far as it goes: each cell says over how many of the planned seeds it is
+    table = out[out.index("Table 1 so far:") + 2:]
+    assert table[2] == "| u1 `max` | 1.0000 | 1.0000 (1.000; 1 of 5 seeds) | 0.8074 (0.807; 1 of 5 seeds) |"
+    assert table[3].startswith("| u2 `min` | 1.0000 | 1.0000 (1.000; 1 of 5 seeds) | - |")
+    assert "(5 planned per cell)" in table[-1]
     # the plain listing carries the same words
     assert cli_main(["reproduce", "table1", "--list", "--out", str(tmp_path)]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("table1/eupg-u1/seed-0 "))
