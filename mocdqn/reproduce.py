@@ -19,6 +19,7 @@ optimum of its utility (:mod:`mocdqn.oracle`), never against the paper's numbers
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -388,6 +389,50 @@ def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None, drain: th
             ray.shutdown()
 
 
+LOCK_NAME = ".sweep.lock"
+
+
+@contextlib.contextmanager
+def sweep_lock(out: Path) -> Iterator[None]:
+    """Hold ``out/.sweep.lock`` for one sweep: a second ``mocdqn reproduce`` into the same folder
+    is refused at once, naming the one that holds it, instead of running the same runs twice.
+
+    An OS file lock (``flock``): it is released when its process ends, however it ends, so a
+    crash or a kill never leaves a stale lock behind. Without ``fcntl`` (Windows) no lock is taken.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    import os
+    import socket
+
+    path = out / LOCK_NAME
+    with open(path, "a+") as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            try:
+                who = json.loads(f.read() or "{}")
+            except ValueError:
+                who = {}
+            by = (f"pid {who['pid']} on {who.get('host', '?')}, since {who.get('started', '?')}"
+                  if "pid" in who else "another process")
+            raise ReproduceError(f"out: another `mocdqn reproduce` ({by}) is running into {out}; wait for it, "
+                                 f"drain it (kill -USR1 <its pid>), or choose another --out") from None
+        f.seek(0)
+        f.truncate()
+        f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                            "started": time.strftime("%Y-%m-%d %H:%M:%S %Z")}) + "\n")
+        f.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
 def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backend: str = "local",
               address: str | None = None, on_result: Callable[[RunSpec, dict], None] | None = None,
               write_reports: bool = True, drain: threading.Event | None = None) -> SweepReport:
@@ -404,6 +449,11 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
         raise ReproduceError("address: only the ray backend takes an address")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    with sweep_lock(out):
+        return _run_sweep(specs, out, jobs, backend, address, on_result, write_reports, drain)
+
+
+def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_reports, drain) -> SweepReport:
     t0 = time.perf_counter()
     todo = [s for s in specs if load_result(out, s) is None]
     skipped = [s.run_id for s in specs if s not in todo]

@@ -398,3 +398,35 @@ def test_sigusr1_drains_the_reproduce_command(tmp_path):
     assert len(stored) == len(done)
     planned = len(plan("fig3a", quick=True))
     assert f"drained: {planned - len(done)} run(s) not started" in text
+
+
+def test_a_second_sweep_into_the_same_folder_is_refused_and_a_killed_one_leaves_no_lock(tmp_path, capsys):
+    """Two `mocdqn reproduce` into one folder would run the same runs twice: the second is refused,
+    naming the first; the lock dies with its process, so `kill -9` leaves nothing stale."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from mocdqn.reproduce import LOCK_NAME
+
+    out = tmp_path / "out"
+    exe = Path(sys.executable).with_name("mocdqn")
+    proc = subprocess.Popen([str(exe), "reproduce", "fig3a", "--quick", "--jobs", "1", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    try:
+        deadline = time.monotonic() + 120
+        while f'"pid": {proc.pid}' not in ((out / LOCK_NAME).read_text() if (out / LOCK_NAME).exists() else ""):
+            assert proc.poll() is None and time.monotonic() < deadline, "the first sweep never took the lock"
+            time.sleep(0.2)
+        assert cli_main(["reproduce", "fig3a", "--quick", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"out: another `mocdqn reproduce` (pid {proc.pid} on " in err and f"is running into {out}" in err
+        with pytest.raises(ReproduceError, match=f"pid {proc.pid}"):
+            run_sweep([], out)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    rep = run_sweep([], out)           # the killed sweep's lock went with it
+    assert rep.executed == [] and rep.failed == {}
+    assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
