@@ -207,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--list", action="store_true", help="print the planned runs and which are stored (with their "
                                                         "results so far), run nothing")
     rep.add_argument("--markdown", action="store_true", help="with --list: the stored runs as a Markdown table")
+    rep.add_argument("--budget", default=None, help="time for this sweep, e.g. 2h30m: start only the runs expected "
+                                                    "to finish within it (from the stored runs' wall-clock)")
 
     srv = sub.add_parser("serve", help="start the dashboard (HTTP API + viser 3-D view)")
     srv.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, loopback)")
@@ -446,28 +448,14 @@ def cmd_inspect(args) -> int:
 
 def _remaining(specs, stored: dict) -> str:
     """"N stored, M to run", and what the rest costs, estimated from the stored runs of the same
-    algorithm, environment, utilities and budget (their median wall-clock)."""
-    import statistics
+    kind (their median wall-clock, :class:`~mocdqn.reproduce.WallEstimator`)."""
+    from .reproduce import WallEstimator
 
-    def kind(s):
-        return (s.algo, s.env, tuple(s.utilities), s.steps, json.dumps(s.task, sort_keys=True))
-
-    walls: dict = {}
-    for s in specs:
-        if stored[s.run_id] is not None:
-            walls.setdefault(kind(s), []).append(float(stored[s.run_id]["wall_s"]))
+    estimate = WallEstimator(specs, stored)
     todo = [s for s in specs if stored[s.run_id] is None]
-    # a utility's first run is estimated from the same algorithm's runs on other utilities, if any
-    by_algo: dict = {}
-    for (algo, env, _, steps, task), w in walls.items():
-        by_algo.setdefault((algo, env, steps, task), []).extend(w)
-    known, unknown = 0.0, 0
-    for s in todo:
-        w = walls.get(kind(s)) or by_algo.get((s.algo, s.env, s.steps, json.dumps(s.task, sort_keys=True)))
-        if w:
-            known += statistics.median(w)
-        else:
-            unknown += 1
+    guesses = [estimate(s) for s in todo]
+    known = sum(g for g in guesses if g is not None)
+    unknown = sum(g is None for g in guesses)
     text = f"{len(specs) - len(todo)} stored, {len(todo)} to run"
     if todo and known:
         text += (f"; about {known / 3600:.1f} core-hours for {len(todo) - unknown} of them at the stored runs' median "
@@ -569,7 +557,16 @@ def cmd_reproduce(args) -> int:
     import signal
     import threading
 
-    from .reproduce import describe_progress, load_result, plan, progress_markdown, run_progress, run_sweep, table1_markdown
+    from .reproduce import (
+        describe_progress,
+        load_result,
+        parse_duration,
+        plan,
+        progress_markdown,
+        run_progress,
+        run_sweep,
+        table1_markdown,
+    )
 
     specs = plan(args.experiment, seeds=args.seeds, quick=args.quick)
     out = Path(args.out)
@@ -596,6 +593,7 @@ def cmd_reproduce(args) -> int:
                 print(line + f"stored  {final}; 0.99: {when}; {p['wall_s']:,.0f} s")
         print(_remaining(specs, stored))
         return 0
+    budget = parse_duration(args.budget) if args.budget is not None else None
     jobs = args.jobs if args.jobs is not None else max(1, min(os.cpu_count() or 1, len(specs)))
     t0 = time.perf_counter()
 
@@ -620,7 +618,7 @@ def cmd_reproduce(args) -> int:
         signal.signal(signal.SIGUSR1, on_usr1)
         print(f"  (kill -USR1 {os.getpid()} to finish the runs in flight and start no more)", flush=True)
     rep = run_sweep(specs, out, jobs=jobs, backend=args.backend, address=args.address, on_result=on_result,
-                    drain=drain)
+                    drain=drain, budget_s=budget)
     for run_id, why in rep.failed.items():
         print(f"  FAILED {run_id}: {why}", file=sys.stderr)
     for p in rep.outputs:
@@ -628,8 +626,11 @@ def cmd_reproduce(args) -> int:
     table = out / "table1" / "table1.md"
     if table in rep.outputs:
         print(table.read_text())
-    if rep.not_started:
-        print(f"drained: {len(rep.not_started)} run(s) not started; the same command runs them")
+    if rep.over_budget:
+        print(f"budget: {len(rep.over_budget)} run(s) would not have finished within {args.budget}; "
+              f"the same command runs them")
+    if len(rep.not_started) > len(rep.over_budget):
+        print(f"drained: {len(rep.not_started) - len(rep.over_budget)} run(s) not started; the same command runs them")
     print(f"{len(rep.executed)} run(s) executed, {len(rep.skipped)} reused, {len(rep.failed)} failed, "
           f"{time.perf_counter() - t0:.0f} s")
     return 1 if rep.failed else 0

@@ -25,10 +25,11 @@ import hashlib
 import io
 import json
 import math
+import re
 import statistics
 import threading
 import time
-from collections.abc import Callable, Generator, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -224,6 +225,7 @@ class SweepReport:
     outputs: list[Path]
     wall_s: float
     not_started: list[str] = field(default_factory=list)   # left by a drain (SIGUSR1), for the next call
+    over_budget: list[str] = field(default_factory=list)   # of those, left because they would not fit the budget
 
 
 def result_path(out: Path, spec: RunSpec) -> Path:
@@ -286,7 +288,7 @@ def _feed(running: dict, waiting: Iterator[RunSpec], capacity: int, drain: threa
         running[submit(s)] = s
 
 
-def _local_backend(specs: list[RunSpec], jobs: int, drain: threading.Event | None = None
+def _local_backend(specs: Iterable[RunSpec], jobs: int, drain: threading.Event | None = None
                    ) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
     """Run ``specs`` in a pool of ``jobs`` worker processes (in this process for one job).
 
@@ -342,7 +344,7 @@ def _local_backend(specs: list[RunSpec], jobs: int, drain: threading.Event | Non
             signal.signal(signal.SIGTERM, previous)
 
 
-def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None, drain: threading.Event | None = None
+def _ray_backend(specs: Iterable[RunSpec], jobs: int, address: str | None, drain: threading.Event | None = None
                  ) -> Generator[tuple[RunSpec, dict | BaseException], None, None]:
     """Run ``specs`` as Ray tasks of one CPU each, on a local instance of ``jobs`` CPUs or the
     cluster at ``address``.
@@ -387,6 +389,61 @@ def _ray_backend(specs: list[RunSpec], jobs: int, address: str | None, drain: th
     finally:
         if started:
             ray.shutdown()
+
+
+class WallEstimator:
+    """What a run will take, from the stored runs' wall-clock: the median of the runs of the same
+    kind (algorithm, environment, utilities, budget, task), else of the same algorithm, environment,
+    budget and task on other utilities, else None. Runs stored later (:meth:`add`) count at once."""
+
+    def __init__(self, specs: Sequence[RunSpec], stored: dict[str, dict | None]):
+        self._walls: dict[tuple, list[float]] = {}
+        for spec in specs:
+            if stored.get(spec.run_id) is not None:
+                self.add(spec, float(stored[spec.run_id]["wall_s"]))
+
+    @staticmethod
+    def _kinds(spec: RunSpec) -> tuple[tuple, tuple]:
+        task = json.dumps(spec.task, sort_keys=True)
+        return (spec.algo, spec.env, tuple(spec.utilities), spec.steps, task), (spec.algo, spec.env, spec.steps, task)
+
+    def add(self, spec: RunSpec, wall_s: float) -> None:
+        for k in self._kinds(spec):
+            self._walls.setdefault(k, []).append(wall_s)
+
+    def __call__(self, spec: RunSpec) -> float | None:
+        same, like = self._kinds(spec)
+        w = self._walls.get(same) or self._walls.get(like)
+        return statistics.median(w) if w else None
+
+
+#: ``--budget``: a run starts only if this multiple of its estimated wall-clock still fits.
+BUDGET_MARGIN = 1.2
+_DURATION = re.compile(r"(?:(\d+(?:\.\d+)?)h)?(?:(\d+(?:\.\d+)?)m)?(?:(\d+(?:\.\d+)?)s)?")
+
+
+def parse_duration(text: str) -> float:
+    """Seconds in ``"2h30m"``, ``"90m"``, ``"600s"``, ``"1.5h"`` (a unit is required)."""
+    m = _DURATION.fullmatch(text.strip())
+    if not text.strip() or m is None or not any(m.groups()):
+        raise ReproduceError(f"budget: a duration like 2h30m, 90m or 600s, got {text!r}")
+    h, mi, sec = (float(g) if g else 0.0 for g in m.groups())
+    total = 3600 * h + 60 * mi + sec
+    if total <= 0:
+        raise ReproduceError(f"budget: must be more than zero, got {text!r}")
+    return total
+
+
+def _within(todo: Sequence[RunSpec], deadline: float, estimate: WallEstimator, left: list[str]) -> Iterator[RunSpec]:
+    """``todo``, asked for one run at a time as a worker frees up: a run whose estimated wall-clock
+    (times :data:`BUDGET_MARGIN`) would end after ``deadline`` is left (``left``) and the next is
+    tried, so a shorter run can still use the time. A run of a kind never measured is started."""
+    for spec in todo:
+        e = estimate(spec)
+        if e is not None and time.monotonic() + BUDGET_MARGIN * e > deadline:
+            left.append(spec.run_id)
+            continue
+        yield spec
 
 
 LOCK_NAME = ".sweep.lock"
@@ -435,12 +492,18 @@ def sweep_lock(out: Path) -> Iterator[None]:
 
 def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backend: str = "local",
               address: str | None = None, on_result: Callable[[RunSpec, dict], None] | None = None,
-              write_reports: bool = True, drain: threading.Event | None = None) -> SweepReport:
+              write_reports: bool = True, drain: threading.Event | None = None,
+              budget_s: float | None = None) -> SweepReport:
     """Run every spec without a stored result, store each result as it arrives, then write reports.
 
     ``drain`` (either backend): once set, no further run starts; the runs in flight finish and
     are stored, and the report lists the rest as ``not_started`` (the next call runs them).
+    ``budget_s`` (a batch slot's or a session's time): a run starts only if it is expected to
+    end within that many seconds of the sweep's start (:class:`WallEstimator`, with
+    :data:`BUDGET_MARGIN`); the ones that would not are left, as ``over_budget``.
     """
+    if budget_s is not None and (isinstance(budget_s, bool) or not budget_s > 0):
+        raise ReproduceError(f"budget: must be more than zero seconds, got {budget_s!r}")
     if backend not in BACKENDS:
         raise ReproduceError(f"backend: unknown {backend!r}; allowed: {', '.join(BACKENDS)}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
@@ -450,15 +513,21 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with sweep_lock(out):
-        return _run_sweep(specs, out, jobs, backend, address, on_result, write_reports, drain)
+        return _run_sweep(specs, out, jobs, backend, address, on_result, write_reports, drain, budget_s)
 
 
-def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_reports, drain) -> SweepReport:
+def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_reports, drain, budget_s) -> SweepReport:
     t0 = time.perf_counter()
-    todo = [s for s in specs if load_result(out, s) is None]
+    stored = {s.run_id: load_result(out, s) for s in specs}
+    todo = [s for s in specs if stored[s.run_id] is None]
     skipped = [s.run_id for s in specs if s not in todo]
     executed, failed = [], {}
-    stream = _local_backend(todo, jobs, drain) if backend == "local" else _ray_backend(todo, jobs, address, drain)
+    over_budget: list[str] = []
+    estimate = WallEstimator(specs, stored)
+    feed: Sequence[RunSpec] | Iterator[RunSpec] = todo
+    if budget_s is not None:
+        feed = _within(todo, time.monotonic() + budget_s, estimate, over_budget)
+    stream = _local_backend(feed, jobs, drain) if backend == "local" else _ray_backend(feed, jobs, address, drain)
     try:
         for spec, res in stream:
             if isinstance(res, BaseException):
@@ -466,6 +535,7 @@ def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_report
                 continue
             _write_result(out, spec, res)
             executed.append(spec.run_id)
+            estimate.add(spec, float(res["wall_s"]))
             if on_result is not None:
                 on_result(spec, res)
     finally:
@@ -473,7 +543,7 @@ def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_report
     outputs = report(specs, out) if write_reports else []
     finished = set(executed) | set(failed)
     not_started = [s.run_id for s in todo if s.run_id not in finished]
-    return SweepReport(executed, skipped, failed, outputs, time.perf_counter() - t0, not_started)
+    return SweepReport(executed, skipped, failed, outputs, time.perf_counter() - t0, not_started, over_budget)
 
 
 # ------------------------------------------------------------------------------------------- reports

@@ -430,3 +430,69 @@ def test_a_second_sweep_into_the_same_folder_is_refused_and_a_killed_one_leaves_
     rep = run_sweep([], out)           # the killed sweep's lock went with it
     assert rep.executed == [] and rep.failed == {}
     assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
+
+
+# --------------------------------------------------------------------------------------- --budget
+def test_durations_parse_and_bad_ones_name_the_parameter():
+    from mocdqn.reproduce import parse_duration
+
+    assert parse_duration("2h30m") == 9000 and parse_duration("90m") == 5400 and parse_duration("600s") == 600
+    assert parse_duration("1.5h") == 5400 and parse_duration("1h0m5s") == 3605
+    for bad in ("90", "", "2x", "m", "-5m", "1m2h"):
+        with pytest.raises(ReproduceError, match="budget: a duration like 2h30m, 90m or 600s"):
+            parse_duration(bad)
+    with pytest.raises(ReproduceError, match="budget: must be more than zero"):
+        parse_duration("0m")
+
+
+def test_the_wall_clock_estimate_is_the_median_of_the_same_kind_else_of_the_same_algorithm():
+    from mocdqn.reproduce import WallEstimator
+
+    specs = plan("table1")
+    stored = {s.run_id: None for s in specs}
+    for s, wall in zip(_by(specs, algo="eupg", tag="u1"), (300.0, 340.0, 900.0)):
+        stored[s.run_id] = {"wall_s": wall}
+    est = WallEstimator(specs, stored)
+    assert est(_by(specs, algo="eupg", tag="u1", seed=4)[0]) == 340.0     # the median, not the mean
+    assert est(_by(specs, algo="eupg", tag="u3", seed=0)[0]) == 340.0     # another utility: the same algorithm's
+    assert est(_by(specs, algo="mocac", tag="u1", seed=0)[0]) is None     # nothing to go by
+    est.add(_by(specs, algo="eupg", tag="u3", seed=0)[0], 100.0)
+    assert est(_by(specs, algo="eupg", tag="u3", seed=1)[0]) == 100.0     # its own kind, once one is stored
+
+
+def _fake_result(spec, wall_s):
+    return {"version": 1, "spec": spec.to_json(), "key": spec.key(), "first_action": [0], "wall_s": wall_s,
+            "curve": [{"steps": spec.steps, "learner": 0, "utility": spec.utilities[0], "greedy_esr": 0.0,
+                       "optimum": 1.0, "fraction": 0.0}]}
+
+
+def test_a_budget_leaves_the_runs_that_would_not_fit_and_starts_the_ones_that_do(tmp_path):
+    from mocdqn.reproduce import _write_result
+
+    specs = _toy_specs()
+    slow = _by(specs, algo="mo-cdqn", seed=0)[0]
+    _write_result(tmp_path, slow, _fake_result(slow, 1e6))   # MO-CDQN here "takes" 11 days a run
+    rep = run_sweep(specs, tmp_path, budget_s=600, write_reports=False)
+    # MO-CDQN's other seed cannot fit; NSW-Q was never measured, so its first run starts, and
+    # once stored its own wall-clock says the second fits too
+    assert rep.over_budget == ["fig3a/mo-cdqn/seed-1"] and rep.not_started == rep.over_budget
+    assert sorted(rep.executed) == ["fig3a/nsw-q/seed-0", "fig3a/nsw-q/seed-1"] and rep.skipped == [slow.run_id]
+    again = run_sweep(specs, tmp_path, write_reports=False)   # no budget: the rest runs
+    assert again.executed == ["fig3a/mo-cdqn/seed-1"] and again.over_budget == []
+    with pytest.raises(ReproduceError, match="budget: must be more than zero seconds"):
+        run_sweep(specs, tmp_path, budget_s=0)
+
+
+def test_cli_budget_reports_what_it_left(tmp_path, capsys):
+    from mocdqn.reproduce import _write_result
+
+    specs = plan("fig3a", quick=True)
+    for s in _by(specs, seed=0):
+        _write_result(tmp_path, s, _fake_result(s, 1e6))
+    assert cli_main(["reproduce", "fig3a", "--quick", "--budget", "10m", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    left = len(_by(specs, seed=1))
+    assert f"budget: {left} run(s) would not have finished within 10m; the same command runs them" in out
+    assert "drained:" not in out and f"0 run(s) executed, {len(specs) - left} reused, 0 failed" in out
+    assert cli_main(["reproduce", "fig3a", "--quick", "--budget", "soon", "--out", str(tmp_path)]) == 2
+    assert "budget: a duration like 2h30m, 90m or 600s, got 'soon'" in capsys.readouterr().err
