@@ -112,7 +112,9 @@ def test_taken_action_logits_and_gradients_equal_the_full_output_layer(n_learner
     target = torch.softmax(torch.randn(n_learners, 64, n_atoms, generator=gen), -1)
     full = net(x).gather(2, actions[None, :, None, None].expand(n_learners, 64, 1, n_atoms))[:, :, 0]
     taken = net.forward_actions(x, actions)
-    assert torch.equal(taken, full)
+    # the same products over other matrix shapes: equal up to float rounding, which depends on
+    # the CPU's kernels (an output column taken from the wrong action would be off by ~0.1)
+    torch.testing.assert_close(taken, full, rtol=1e-5, atol=1e-7)
     grads = []
     for logits in (full, taken):
         loss = -(target * torch.log_softmax(logits, -1)).sum(-1).mean(-1).sum()
