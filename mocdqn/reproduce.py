@@ -760,7 +760,7 @@ def run_progress(spec: RunSpec, result: dict, fraction: float = 0.99) -> dict:
     the last one is below) and the wall-clock."""
     worst: dict[int, float] = {}
     final: dict[str, float] = {}
-    last = max(int(row["steps"]) for row in result["curve"])
+    last = max((int(row["steps"]) for row in result["curve"]), default=None)
     for row in result["curve"]:
         s = int(row["steps"])
         worst[s] = min(worst.get(s, math.inf), float(row["fraction"]))
@@ -785,7 +785,7 @@ def describe_progress(p: dict) -> tuple[str, str]:
         name = f"u{TABLE1_UTILITIES.index(u) + 1}" if p["run"].startswith("table1/") and u in TABLE1_UTILITIES else u
         final = f"{name} only: {f:.4f}" if p["run"].startswith("table1/") else f"{f:.4f}"
     else:
-        final = ", ".join(f"{f:.4f}" for _, f in p["final"])
+        final = ", ".join(f"{f:.4f}" for _, f in p["final"]) or "no evaluation"
     reached, settled = p["reached"], p["settled"]
     if reached is None:
         when = "never"

@@ -136,6 +136,7 @@ def test_progress_of_a_stored_run_names_when_it_reached_and_kept_the_optimum():
     # the shared run: every learner must be at 0.99; the final fractions in utility order
     five = [(5000, [1.0, 1.0, 0.98, 1.0, 1.0]), (10000, [1.0, 0.99, 1.0, 1.0, 0.995])]
     assert words(dist, five) == ("1.0000, 0.9900, 1.0000, 1.0000, 0.9950", "10k (and never below after)")
+    assert words(one, []) == ("no evaluation", "never")        # a budget below the evaluation interval
     fig3c = plan("fig3c")[0]
     assert words(fig3c, [(2500, [0.991]), (5000, [0.999])]) == ("0.9990", "2,500 (and never below after)")
 
