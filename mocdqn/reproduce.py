@@ -213,7 +213,28 @@ def execute(spec_json: dict) -> dict:
         raise ReproduceError(f"algo: unknown {spec.algo!r}; allowed: {', '.join(ALGORITHMS)}")
     out["curve"] = curve
     out["wall_s"] = time.perf_counter() - t0
+    out["machine"] = machine()
     return out
+
+
+def machine() -> dict:
+    """Where a run ran, stored with its result: its wall-clock means little without the CPU, and
+    float results agree bit for bit only on the same CPU kernels and versions."""
+    import os
+    import platform
+
+    import torch
+
+    from . import __version__
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
+            "python": platform.python_version(), "mocdqn": __version__}
 
 
 # -------------------------------------------------------------------------------------------- sweeps

@@ -194,6 +194,10 @@ def test_toy_sweep_writes_curves_figures_and_summary(tmp_path):
     nsw = next(g for g in summary["groups"] if g["algo"] == "nsw-q")
     assert nsw["utilities"]["product"]["seeds"] == 2 and len(nsw["first_actions"]) == 2
     fig2 = json.loads(result_path(tmp_path, specs[-1]).read_text())
+    # where it ran: one torch thread per run, this torch and this package
+    import torch
+    assert fig2["machine"]["torch_threads"] == 1 and fig2["machine"]["torch"] == torch.__version__
+    assert fig2["machine"]["mocdqn"] == mocdqn.__version__ and fig2["machine"]["cpu"] and fig2["machine"]["cores"] >= 1
     dist = fig2["distributions"][0]
     assert len(dist["grids"]) == 2 and sum(map(sum, dist["grids"][0])) == pytest.approx(1.0, abs=1e-5)
 
