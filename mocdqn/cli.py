@@ -558,6 +558,7 @@ def cmd_reproduce(args) -> int:
     import threading
 
     from .reproduce import (
+        WallEstimator,
         describe_progress,
         load_result,
         parse_duration,
@@ -565,6 +566,7 @@ def cmd_reproduce(args) -> int:
         progress_markdown,
         run_progress,
         run_sweep,
+        sweep_status,
         table1_markdown,
     )
 
@@ -583,9 +585,21 @@ def cmd_reproduce(args) -> int:
                 print("\nTable 1 so far:\n")
                 print(table1_markdown(done, seeds_planned=max(s.seed for s in table1) + 1), end="")
             return 0
+        status = sweep_status(out)
+        running = (status or {}).get("running", {})
+        estimate = WallEstimator(specs, stored)
+        if status is not None:
+            print(f"a sweep is running into {out}: pid {status.get('pid', '?')} on {status.get('host', '?')}, "
+                  f"since {status.get('started', '?')}"
+                  + (f"; {len(running)} run(s) in flight" if "running" in status else ""))
         for s in specs:
             line = f"{s.run_id:<45} {s.env:<18} {s.steps:>9,} steps  "
-            if stored[s.run_id] is None:
+            if stored[s.run_id] is None and s.run_id in running:
+                since = float(running[s.run_id])
+                e = estimate(s)
+                end = f", expected to end about {time.strftime('%H:%M', time.localtime(since + e))}" if e else ""
+                print(line + f"running since {time.strftime('%H:%M', time.localtime(since))}{end}")
+            elif stored[s.run_id] is None:
                 print(line + "to run")
             else:
                 p = run_progress(s, stored[s.run_id])

@@ -471,44 +471,81 @@ LOCK_NAME = ".sweep.lock"
 
 
 @contextlib.contextmanager
-def sweep_lock(out: Path) -> Iterator[None]:
+def sweep_lock(out: Path) -> Iterator[Callable[[dict[str, float]], None]]:
     """Hold ``out/.sweep.lock`` for one sweep: a second ``mocdqn reproduce`` into the same folder
     is refused at once, naming the one that holds it, instead of running the same runs twice.
 
     An OS file lock (``flock``): it is released when its process ends, however it ends, so a
     crash or a kill never leaves a stale lock behind. Without ``fcntl`` (Windows) no lock is taken.
+    Yields ``publish(running)``: it records the runs in flight (run id -> start, epoch seconds)
+    in the lock file, for :func:`sweep_status` (``--list`` shows them).
     """
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
-        yield
+        yield lambda running: None
         return
     import os
     import socket
 
     path = out / LOCK_NAME
     with open(path, "a+") as f:
-        try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.seek(0)
+        for attempt in range(10):   # `--list` (sweep_status) holds a shared lock for an instant
             try:
-                who = json.loads(f.read() or "{}")
-            except ValueError:
-                who = {}
+                fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                if attempt < 9:
+                    time.sleep(0.1)
+        else:
+            who = _read_status(f)
             by = (f"pid {who['pid']} on {who.get('host', '?')}, since {who.get('started', '?')}"
                   if "pid" in who else "another process")
             raise ReproduceError(f"out: another `mocdqn reproduce` ({by}) is running into {out}; wait for it, "
                                  f"drain it (kill -USR1 <its pid>), or choose another --out") from None
-        f.seek(0)
-        f.truncate()
-        f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                            "started": time.strftime("%Y-%m-%d %H:%M:%S %Z")}) + "\n")
-        f.flush()
+        me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+        def publish(running: dict[str, float]) -> None:
+            f.seek(0)
+            f.truncate()
+            f.write(json.dumps({**me, "running": running}) + "\n")
+            f.flush()
+
+        publish({})
         try:
-            yield
+            yield publish
         finally:
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+def _read_status(f) -> dict:
+    f.seek(0)
+    try:
+        data = json.loads(f.read() or "{}")
+    except ValueError:   # caught between the truncate and the write
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def sweep_status(out: str | Path) -> dict | None:
+    """The sweep running into ``out`` right now (``{"pid", "host", "started", "running": {run id:
+    start}}``), or None when none holds its lock (a lock file left by an ended sweep says nothing)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    path = Path(out) / LOCK_NAME
+    try:
+        f = open(path)
+    except OSError:
+        return None
+    with f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return _read_status(f)
+        fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+        return None
 
 
 def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backend: str = "local",
@@ -533,11 +570,20 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, *, jobs: int = 1, backe
         raise ReproduceError("address: only the ray backend takes an address")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with sweep_lock(out):
-        return _run_sweep(specs, out, jobs, backend, address, on_result, write_reports, drain, budget_s)
+    with sweep_lock(out) as publish:
+        return _run_sweep(specs, out, jobs, backend, address, on_result, write_reports, drain, budget_s, publish)
 
 
-def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_reports, drain, budget_s) -> SweepReport:
+def _announced(feed: Iterable[RunSpec], running: dict[str, float], publish) -> Iterator[RunSpec]:
+    """``feed``, recording each run as in flight at the moment a backend takes it."""
+    for spec in feed:
+        running[spec.run_id] = time.time()
+        publish(running)
+        yield spec
+
+
+def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_reports, drain, budget_s,
+               publish) -> SweepReport:
     t0 = time.perf_counter()
     stored = {s.run_id: load_result(out, s) for s in specs}
     todo = [s for s in specs if stored[s.run_id] is None]
@@ -548,9 +594,13 @@ def _run_sweep(specs, out: Path, jobs, backend, address, on_result, write_report
     feed: Sequence[RunSpec] | Iterator[RunSpec] = todo
     if budget_s is not None:
         feed = _within(todo, time.monotonic() + budget_s, estimate, over_budget)
+    in_flight: dict[str, float] = {}
+    feed = _announced(feed, in_flight, publish)
     stream = _local_backend(feed, jobs, drain) if backend == "local" else _ray_backend(feed, jobs, address, drain)
     try:
         for spec, res in stream:
+            in_flight.pop(spec.run_id, None)
+            publish(in_flight)
             if isinstance(res, BaseException):
                 failed[spec.run_id] = f"{type(res).__name__}: {res}"
                 continue

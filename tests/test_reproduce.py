@@ -413,9 +413,11 @@ def test_a_second_sweep_into_the_same_folder_is_refused_and_a_killed_one_leaves_
     import sys
     import time
 
-    from mocdqn.reproduce import LOCK_NAME
+    from mocdqn.reproduce import LOCK_NAME, _write_result, sweep_status
 
     out = tmp_path / "out"
+    first = plan("fig3a", quick=True)[0]
+    _write_result(out, first, _fake_result(first, 3600.0))   # the next run of its kind "takes an hour"
     exe = Path(sys.executable).with_name("mocdqn")
     proc = subprocess.Popen([str(exe), "reproduce", "fig3a", "--quick", "--jobs", "1", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "OMP_NUM_THREADS": "1"})
@@ -429,9 +431,24 @@ def test_a_second_sweep_into_the_same_folder_is_refused_and_a_killed_one_leaves_
         assert f"out: another `mocdqn reproduce` (pid {proc.pid} on " in err and f"is running into {out}" in err
         with pytest.raises(ReproduceError, match=f"pid {proc.pid}"):
             run_sweep([], out)
+        # --list names the sweep and the run it has in flight (one job: one run)
+        while not (sweep_status(out) or {}).get("running"):
+            assert proc.poll() is None and time.monotonic() < deadline, "the first sweep never started a run"
+            time.sleep(0.2)
+        (in_flight,) = sweep_status(out)["running"]
+        assert cli_main(["reproduce", "fig3a", "--quick", "--list", "--out", str(out)]) == 0
+        listing = capsys.readouterr().out.splitlines()
+        assert listing[0].startswith(f"a sweep is running into {out}: pid {proc.pid} on ")
+        assert listing[0].endswith("; 1 run(s) in flight")
+        since = sweep_status(out)["running"][in_flight]
+        assert in_flight == plan("fig3a", quick=True)[1].run_id
+        expected = (f"running since {time.strftime('%H:%M', time.localtime(since))}, expected to end about "
+                    f"{time.strftime('%H:%M', time.localtime(since + 3600))}")
+        assert any(ln.startswith(in_flight + " ") and ln.endswith(expected) for ln in listing), listing
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
+    assert sweep_status(out) is None   # the lock file is still there, but nobody holds it
     rep = run_sweep([], out)           # the killed sweep's lock went with it
     assert rep.executed == [] and rep.failed == {}
     assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
