@@ -448,7 +448,7 @@ def cmd_inspect(args) -> int:
 
 def _remaining(specs, stored: dict) -> str:
     """"N stored, M to run", and what the rest costs, estimated from the stored runs of the same
-    kind (their median wall-clock, :class:`~mocdqn.reproduce.WallEstimator`)."""
+    algorithm, environment and budget (their median wall-clock, :class:`~mocdqn.reproduce.WallEstimator`)."""
     from .reproduce import WallEstimator
 
     estimate = WallEstimator(specs, stored)

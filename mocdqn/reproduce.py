@@ -413,9 +413,10 @@ def _ray_backend(specs: Iterable[RunSpec], jobs: int, address: str | None, drain
 
 
 class WallEstimator:
-    """What a run will take, from the stored runs' wall-clock: the median of the runs of the same
-    kind (algorithm, environment, utilities, budget, task), else of the same algorithm, environment,
-    budget and task on other utilities, else None. Runs stored later (:meth:`add`) count at once."""
+    """What a run will take, from the stored runs' wall-clock: the median over the stored runs of
+    the same algorithm, environment, budget and task, on any utility (the utility hardly changes
+    a run's cost, and more runs make the median robust to one slowed by other work on the
+    machine); None if there is none. Runs stored later (:meth:`add`) count at once."""
 
     def __init__(self, specs: Sequence[RunSpec], stored: dict[str, dict | None]):
         self._walls: dict[tuple, list[float]] = {}
@@ -424,17 +425,14 @@ class WallEstimator:
                 self.add(spec, float(stored[spec.run_id]["wall_s"]))
 
     @staticmethod
-    def _kinds(spec: RunSpec) -> tuple[tuple, tuple]:
-        task = json.dumps(spec.task, sort_keys=True)
-        return (spec.algo, spec.env, tuple(spec.utilities), spec.steps, task), (spec.algo, spec.env, spec.steps, task)
+    def _kind(spec: RunSpec) -> tuple:
+        return spec.algo, spec.env, spec.steps, json.dumps(spec.task, sort_keys=True)
 
     def add(self, spec: RunSpec, wall_s: float) -> None:
-        for k in self._kinds(spec):
-            self._walls.setdefault(k, []).append(wall_s)
+        self._walls.setdefault(self._kind(spec), []).append(wall_s)
 
     def __call__(self, spec: RunSpec) -> float | None:
-        same, like = self._kinds(spec)
-        w = self._walls.get(same) or self._walls.get(like)
+        w = self._walls.get(self._kind(spec))
         return statistics.median(w) if w else None
 
 

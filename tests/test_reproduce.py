@@ -467,7 +467,7 @@ def test_durations_parse_and_bad_ones_name_the_parameter():
         parse_duration("0m")
 
 
-def test_the_wall_clock_estimate_is_the_median_of_the_same_kind_else_of_the_same_algorithm():
+def test_the_wall_clock_estimate_is_the_median_of_the_same_algorithm_and_budget_on_any_utility():
     from mocdqn.reproduce import WallEstimator
 
     specs = plan("table1")
@@ -475,11 +475,12 @@ def test_the_wall_clock_estimate_is_the_median_of_the_same_kind_else_of_the_same
     for s, wall in zip(_by(specs, algo="eupg", tag="u1"), (300.0, 340.0, 900.0)):
         stored[s.run_id] = {"wall_s": wall}
     est = WallEstimator(specs, stored)
-    assert est(_by(specs, algo="eupg", tag="u1", seed=4)[0]) == 340.0     # the median, not the mean
-    assert est(_by(specs, algo="eupg", tag="u3", seed=0)[0]) == 340.0     # another utility: the same algorithm's
+    assert est(_by(specs, algo="eupg", tag="u1", seed=4)[0]) == 340.0     # the median: one slowed run does not count
+    assert est(_by(specs, algo="eupg", tag="u3", seed=0)[0]) == 340.0     # another utility: the same
     assert est(_by(specs, algo="mocac", tag="u1", seed=0)[0]) is None     # nothing to go by
+    assert est(_by(specs, algo="distributed")[0]) is None                 # another algorithm and budget
     est.add(_by(specs, algo="eupg", tag="u3", seed=0)[0], 100.0)
-    assert est(_by(specs, algo="eupg", tag="u3", seed=1)[0]) == 100.0     # its own kind, once one is stored
+    assert est(_by(specs, algo="eupg", tag="u3", seed=1)[0]) == 320.0     # counted at once
 
 
 def _fake_result(spec, wall_s):
