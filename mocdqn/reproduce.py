@@ -32,7 +32,7 @@ import time
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from .experiments import TABLE1_UTILITIES
 
@@ -846,9 +846,13 @@ def run_progress(spec: RunSpec, result: dict, fraction: float = 0.99) -> dict:
             "reached": first_step_at(result, fraction), "settled": settled, "wall_s": float(result["wall_s"])}
 
 
-def describe_progress(p: dict) -> tuple[str, str]:
-    """``run_progress``'s final fractions and when 0.99 was reached, as words: ("u1 only: 0.8074",
-    "15k (and never below after)")."""
+class ProgressWords(NamedTuple):
+    final: str     # "u1 only: 0.8074", or one fraction per learner
+    reached: str   # "15k (and never below after)", "first at 5k, but below 0.99 at the end", "never"
+
+
+def describe_progress(p: dict) -> ProgressWords:
+    """``run_progress``'s final fractions and when 0.99 was reached, as words."""
     if len(p["final"]) == 1:
         u, f = p["final"][0]
         name = f"u{TABLE1_UTILITIES.index(u) + 1}" if p["run"].startswith("table1/") and u in TABLE1_UTILITIES else u
@@ -864,7 +868,7 @@ def describe_progress(p: dict) -> tuple[str, str]:
         when = f"first at {_fmt_k(reached)}, for good from {_fmt_k(settled)}"
     else:
         when = f"first at {_fmt_k(reached)}, but below 0.99 at the end"
-    return final, when
+    return ProgressWords(final, when)
 
 
 def progress_markdown(specs: Sequence[RunSpec], stored: dict[str, dict | None]) -> str:
