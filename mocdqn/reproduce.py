@@ -634,23 +634,25 @@ def curve_table(results: list[dict]) -> dict[tuple[str, str], dict[int, list[flo
     return table
 
 
+def _worst_by_step(result: dict) -> dict[int, float]:
+    """``{evaluation step: the worst learner's fraction of its optimum}`` of one run, in step order."""
+    worst: dict[int, float] = {}
+    for row in result["curve"]:
+        s = int(row["steps"])
+        worst[s] = min(worst.get(s, math.inf), float(row["fraction"]))
+    return dict(sorted(worst.items()))
+
+
 def first_step_at(result: dict, fraction: float = 0.99) -> int | None:
     """The first evaluation step at which every learner of a run is at ``fraction`` of its optimum."""
-    by_step: dict[int, list[float]] = {}
-    for row in result["curve"]:
-        by_step.setdefault(int(row["steps"]), []).append(float(row["fraction"]))
-    return next((s for s in sorted(by_step) if min(by_step[s]) >= fraction), None)
+    return next((s for s, f in _worst_by_step(result).items() if f >= fraction), None)
 
 
 def _median_first_step(results: list[dict], fraction: float = 0.99) -> int | None:
     """The first step at which the median over seeds of the worst learner's fraction reaches ``fraction``."""
     by_step: dict[int, list[float]] = {}
     for r in results:
-        worst: dict[int, float] = {}
-        for row in r["curve"]:
-            s = int(row["steps"])
-            worst[s] = min(worst.get(s, math.inf), float(row["fraction"]))
-        for s, f in worst.items():
+        for s, f in _worst_by_step(r).items():
             by_step.setdefault(s, []).append(f)
     n = len(results)
     return next((s for s in sorted(by_step) if len(by_step[s]) == n and statistics.median(by_step[s]) >= fraction), None)
@@ -827,23 +829,18 @@ def run_progress(spec: RunSpec, result: dict, fraction: float = 0.99) -> dict:
     exact optimum per learner, the first evaluation with every learner at ``fraction``
     (``reached``), the step from which no evaluation fell below it again (``settled``, None if
     the last one is below) and the wall-clock."""
-    worst: dict[int, float] = {}
-    final: dict[str, float] = {}
-    last = max((int(row["steps"]) for row in result["curve"]), default=None)
-    for row in result["curve"]:
-        s = int(row["steps"])
-        worst[s] = min(worst.get(s, math.inf), float(row["fraction"]))
-        if s == last:
-            final[row["utility"]] = float(row["fraction"])
-    steps = sorted(worst)
+    worst = _worst_by_step(result)
+    last = max(worst, default=None)
+    final = {row["utility"]: float(row["fraction"]) for row in result["curve"] if int(row["steps"]) == last}
     settled = None
-    for s in reversed(steps):
+    for s in reversed(worst):
         if worst[s] < fraction:
             break
         settled = s
     return {"run": spec.run_id, "steps": spec.steps, "shared": spec.algo == "distributed",
             "final": [(u, final[u]) for u in spec.utilities if u in final],
-            "reached": first_step_at(result, fraction), "settled": settled, "wall_s": float(result["wall_s"])}
+            "reached": next((s for s, f in worst.items() if f >= fraction), None), "settled": settled,
+            "wall_s": float(result["wall_s"])}
 
 
 class ProgressWords(NamedTuple):
