@@ -582,7 +582,7 @@ def cmd_reproduce(args) -> int:
             table1 = [s for s in specs if s.experiment == "table1"]
             done = [stored[s.run_id] for s in table1 if stored[s.run_id] is not None]
             if done:
-                print("\nTable 1 so far:\n")
+                print("\nTable 1:\n" if len(done) == len(table1) else "\nTable 1 so far:\n")
                 print(table1_markdown(done, seeds_planned=max(s.seed for s in table1) + 1), end="")
             return 0
         status = sweep_status(out)

@@ -169,6 +169,19 @@ def test_cli_list_markdown_tables_the_stored_runs(tmp_path, capsys):
     assert "markdown: only with --list" in capsys.readouterr().err
 
 
+def test_cli_list_markdown_names_a_complete_table1_so(tmp_path, capsys):
+    from mocdqn.reproduce import _write_result
+
+    specs = plan("table1", seeds=1)
+    for s in specs:
+        _write_result(tmp_path, s, _stored(s, [(5000, [1.0] * len(s.utilities))]))
+    assert cli_main(["reproduce", "table1", "--seeds", "1", "--list", "--markdown", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert f"({len(specs)} stored, 0 to run)" in out and "Table 1 so far:" not in out
+    table = out[out.index("Table 1:") + 2:]
+    assert table[2] == "| u1 `max` | 1.0000 | 1.0000 (1.000) | 1.0000 (1.000) | 1.0000 (1.000) | 1.0000 (1.000) |"
+
+
 # ------------------------------------------------------------------------------------ small sweeps
 def _toy_specs(steps=200):
     return [RunSpec("fig3a", algo, "toy", ("product",), steps, seed, 50, 20)
