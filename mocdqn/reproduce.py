@@ -456,10 +456,11 @@ def parse_duration(text: str) -> float:
 def _within(todo: Sequence[RunSpec], deadline: float, estimate: WallEstimator, left: list[str]) -> Iterator[RunSpec]:
     """``todo``, asked for one run at a time as a worker frees up: a run whose estimated wall-clock
     (times :data:`BUDGET_MARGIN`) would end after ``deadline`` is left (``left``) and the next is
-    tried, so a shorter run can still use the time. A run of a kind never measured is started."""
+    tried, so a shorter run can still use the time. A run of a kind never measured is started
+    while time is left, none once the deadline has passed."""
     for spec in todo:
         e = estimate(spec)
-        if e is not None and time.monotonic() + BUDGET_MARGIN * e > deadline:
+        if time.monotonic() + BUDGET_MARGIN * (e or 0.0) >= deadline:
             left.append(spec.run_id)
             continue
         yield spec

@@ -519,6 +519,20 @@ def test_a_budget_leaves_the_runs_that_would_not_fit_and_starts_the_ones_that_do
         run_sweep(specs, tmp_path, budget_s=0)
 
 
+def test_past_the_deadline_no_run_starts_not_even_one_never_measured():
+    import time
+
+    from mocdqn.reproduce import WallEstimator, _within
+
+    specs = _toy_specs()
+    est = WallEstimator(specs, {s.run_id: None for s in specs})     # nothing measured
+    left: list[str] = []
+    assert [s.run_id for s in _within(specs, time.monotonic() + 3600, est, left)] == [s.run_id for s in specs]
+    assert left == []
+    assert list(_within(specs, time.monotonic() - 1, est, left)) == []
+    assert left == [s.run_id for s in specs]
+
+
 def test_cli_budget_reports_what_it_left(tmp_path, capsys):
     from mocdqn.reproduce import _write_result
 
