@@ -5,7 +5,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from .services.distribution import DistributionService
+from .services.decision import DistributionService
 from .services.registry import AgentEntry, Registry
 from .services.runs import RunManager
 from .services.viser_scene import Scene

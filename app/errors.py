@@ -1,5 +1,7 @@
-"""One error shape for every 4xx: ``{"detail": "<field>: <what is wrong and what is allowed>", "field": "<path>"}``.
+"""The one place where errors become HTTP: every 4xx has one shape,
+``{"detail": "<field>: <what is wrong and what is allowed>", "field": "<path>"}``.
 
+The services raise domain errors (:mod:`app.services.errors`), each mapped to its status here;
 mocdqn's exceptions (UtilityError, TaskError, CheckpointError, SupportError, ConfigError and
 plain ValueError) already start their message with the parameter name; `field_of` reads it back.
 """
@@ -14,20 +16,17 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from mocdqn import CheckpointError, ConfigError, SupportError, TaskError, UtilityError
 
+from .services.errors import BadPath, Busy, DomainError, Invalid, LimitReached, NotFound, OutsideFolder, Unavailable
+
 _FIELD = re.compile(r"^([A-Za-z_][\w.\-\[\]/]*)\s*:")
 _PARAM = re.compile(r"parameter (?:name )?'([^']+)'")
 MAX_DETAIL = 600        # messages echo the input; a 10 kB id or a 300-digit number is shortened in the middle
 _UNPARSED = "There was an error parsing the body"     # FastAPI's words for a body json.loads chokes on
 
 
-class ApiError(Exception):
-    """A client error with its HTTP status and the offending field."""
-
-    def __init__(self, status: int, field: str, message: str):
-        super().__init__(message)
-        self.status = status
-        self.field = field
-        self.message = message if message.startswith(f"{field}:") else f"{field}: {message}"
+#: The HTTP status of each domain error.
+STATUS: dict[type[DomainError], int] = {Invalid: 422, NotFound: 404, BadPath: 400, OutsideFolder: 403, Busy: 409,
+                                        LimitReached: 429, Unavailable: 503}
 
 
 def field_of(message: str, default: str = "body") -> str:
@@ -35,8 +34,8 @@ def field_of(message: str, default: str = "body") -> str:
     return m.group(1) if m else default
 
 
-def from_library(error: Exception, field: str | None = None, status: int = 422) -> ApiError:
-    """Translate a mocdqn exception into an ApiError; ``field`` overrides the name in the message."""
+def from_library(error: Exception, field: str | None = None) -> Invalid:
+    """A mocdqn exception as an `Invalid` request; ``field`` overrides the name in the message."""
     message = str(error)
     if isinstance(error, UtilityError) or field == "utility":
         base = field or "utility"
@@ -47,8 +46,8 @@ def from_library(error: Exception, field: str | None = None, status: int = 422) 
             f = f"{base}.params.{param.group(1)}"
         else:
             f = base
-        return ApiError(status, f, f"{f}: {message}")
-    return ApiError(status, field or field_of(message), message)
+        return Invalid(f, f"{f}: {message}")
+    return Invalid(field or field_of(message), message)
 
 
 LIBRARY_ERRORS = (UtilityError, TaskError, CheckpointError, SupportError, ConfigError, ValueError)
@@ -93,9 +92,10 @@ def _validation_detail(err: dict, allowed_fields: list[str] | None = None) -> tu
 
 
 def install(app: FastAPI) -> None:
-    @app.exception_handler(ApiError)
-    async def _api_error(request: Request, exc: ApiError):
-        return JSONResponse(_body(exc.field, exc.message), status_code=exc.status)
+    @app.exception_handler(DomainError)
+    async def _domain_error(request: Request, exc: DomainError):
+        status = next(code for cls, code in STATUS.items() if isinstance(exc, cls))
+        return JSONResponse(_body(exc.field, exc.message), status_code=status)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
@@ -120,4 +120,4 @@ def install(app: FastAPI) -> None:
         @app.exception_handler(cls)
         async def _library(request: Request, exc: Exception):
             err = from_library(exc)
-            return JSONResponse(_body(err.field, err.message), status_code=err.status)
+            return JSONResponse(_body(err.field, err.message), status_code=STATUS[Invalid])

@@ -2,8 +2,14 @@
 from __future__ import annotations
 
 import ipaddress
+import socket
 import sys
 
+import torch
+import uvicorn
+import viser
+
+from .main import create_app
 from .settings import Settings
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
@@ -34,12 +40,6 @@ def banner(settings: Settings, http_port: int, viser_port: int) -> list[str]:
 
 
 def run(settings: Settings | None = None) -> int:
-    import torch
-    import uvicorn
-    import viser
-
-    from .main import create_app
-
     settings = settings or Settings()
     torch.set_num_threads(1)     # requests are small; one thread each keeps latency flat on 2 cores
     viser_server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)
@@ -50,8 +50,6 @@ def run(settings: Settings | None = None) -> int:
         http_port = settings.port
         if http_port == 0:
             # bind first so that the real port can be printed
-            import socket
-
             sock = socket.socket(socket.AF_INET6 if ":" in settings.host else socket.AF_INET)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind((settings.host, 0))

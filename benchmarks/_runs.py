@@ -44,7 +44,7 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
 def learner_paths(agent) -> list[dict[str, Any]]:
     """Every learner's greedy path from the start state: the return it reaches, against the exact optimum."""
     from mocdqn.evaluation import greedy_path
-    from mocdqn.oracle import exact_optimum
+    from mocdqn.exact.oracle import exact_optimum
 
     paths = []
     for m, u in enumerate(agent.utilities):

@@ -20,11 +20,11 @@ import numpy as np
 import torch
 
 import mocdqn
-from mocdqn.checkpoint import load_trainer_state, load_with_target, save
-from mocdqn.envs.tasks import make_task
-from mocdqn.experiments import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT, TABLE1_UTILITIES
-from mocdqn.support import Support
-from mocdqn.training import Trainer, new_agent
+from mocdqn.core.support import Support
+from mocdqn.envs.task import make_task
+from mocdqn.experiments.paper import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT, TABLE1_UTILITIES
+from mocdqn.io.checkpoint import load_trainer_state, load_with_target, save
+from mocdqn.learn.trainer import Trainer, new_agent
 from mocdqn.utilities import expand_family
 
 SETTINGS = [

@@ -42,7 +42,7 @@ def percentile(xs: list[float], q: float) -> float:
 
 def ensure_agent(agents_dir: Path, scratch: Path, agent_id: str, env: str, task_kw: dict, utilities, support=None) -> Path:
     import mocdqn
-    from mocdqn.training import new_agent
+    from mocdqn.learn.trainer import new_agent
 
     shipped = agents_dir / agent_id
     try:
@@ -100,7 +100,7 @@ def main() -> None:
 
     import mocdqn
     from app.main import create_app
-    from app.services.distribution import OracleCache
+    from app.services.caches import OracleCache
     from app.settings import Settings
     from mocdqn.utilities import expand_family
 

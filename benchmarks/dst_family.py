@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _runs import common_arguments, learner_paths, parse_overrides, run_seeds, seed_jobs  # noqa: E402
-from mocdqn.experiments import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT  # noqa: E402
+from mocdqn.experiments.paper import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT  # noqa: E402
 from mocdqn.utilities import expand_family  # noqa: E402
 
 

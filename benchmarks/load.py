@@ -126,7 +126,7 @@ class Reference:
         self._oracles: dict[str, object] = {}
 
     def _oracle(self, utility):
-        from mocdqn.oracle import Oracle
+        from mocdqn.exact.oracle import Oracle
 
         key = utility.spec
         if key not in self._oracles:

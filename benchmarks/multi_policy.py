@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 import mocdqn
-from mocdqn.training import Trainer, new_agent
+from mocdqn.learn.trainer import Trainer, new_agent
 
 UTILITIES = ["max", "min", "product", "ggi:w=0.7,0.3", "ideal-distance:w=0.5,0.5,ideal=10,10"]
 

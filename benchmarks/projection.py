@@ -17,8 +17,8 @@ import time
 
 import torch
 
-from mocdqn.projection import project, project_scatter
-from mocdqn.support import Support
+from mocdqn.core.projection import project, project_scatter
+from mocdqn.core.support import Support
 
 CASES = [(2, 51, 64), (3, 21, 64), (4, 11, 64)]
 #: (name, v_min, v_max, n_atoms, M): the supports of the multi-learner experiments

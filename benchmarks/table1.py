@@ -18,7 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _runs import common_arguments, median, run_seeds, seed_jobs  # noqa: E402
-from mocdqn.experiments import TABLE1_UTILITIES  # noqa: E402
+from mocdqn.experiments.paper import TABLE1_UTILITIES  # noqa: E402
 
 
 def main() -> None:

@@ -20,10 +20,10 @@ import time
 import torch
 
 import mocdqn
-from mocdqn.envs.tasks import make_task
-from mocdqn.experiments import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT, TABLE1_UTILITIES
-from mocdqn.support import Support
-from mocdqn.training import Trainer, new_agent
+from mocdqn.core.support import Support
+from mocdqn.envs.task import make_task
+from mocdqn.experiments.paper import DST_DEADLINE_FAMILY, DST_FAMILY_CONFIG, DST_FAMILY_SUPPORT, TABLE1_UTILITIES
+from mocdqn.learn.trainer import Trainer, new_agent
 from mocdqn.utilities import expand_family
 
 SETTINGS = [

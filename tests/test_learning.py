@@ -11,8 +11,8 @@ import torch
 def _toy_run(seed: int) -> dict:
     torch.set_num_threads(1)
     import mocdqn
-    from mocdqn.oracle import return_distribution
-    from mocdqn.projection import project_points
+    from mocdqn.core.projection import project_points
+    from mocdqn.exact.oracle import return_distribution
     from mocdqn.training import train_run
 
     task = mocdqn.make_task("toy")

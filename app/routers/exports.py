@@ -12,7 +12,7 @@ from fastapi.responses import Response
 
 from ..deps import AgentDep, DistributionsDep
 from ..schemas import DistributionRequest
-from .agents import distribution_payload
+from .distribution import distribution_payload
 
 router = APIRouter(prefix="/api/agents", tags=["exports"])
 

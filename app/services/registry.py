@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import mocdqn
-from mocdqn.checkpoint import CONFIG_NAME
+from mocdqn.io.checkpoint import CONFIG_NAME
 
-from ..errors import ApiError
+from .errors import BadPath, Invalid, NotFound, OutsideFolder
 
 log = logging.getLogger("app.registry")
 
@@ -101,7 +101,7 @@ class Registry:
                 entry = self._entries.get(agent_id)
         if entry is None:
             known = ", ".join(sorted(self._entries)) or "none loaded"
-            raise ApiError(404, "agent", f"agent: unknown agent {agent_id!r}; known: {known}")
+            raise NotFound("agent", f"agent: unknown agent {agent_id!r}; known: {known}")
         return entry
 
     def __len__(self) -> int:
@@ -136,24 +136,24 @@ class Registry:
     def resolve_checkpoint_path(self, path: str) -> Path:
         """A client-given directory inside ``checkpoints_dir``, refused when it could escape it."""
         if not isinstance(path, str) or not path.strip():
-            raise ApiError(400, "path", "path: give a directory relative to the checkpoints folder, e.g. 'dst-run'")
+            raise BadPath("path", "path: give a directory relative to the checkpoints folder, e.g. 'dst-run'")
         if "\x00" in path:
-            raise ApiError(400, "path", "path: must not contain NUL characters")
+            raise BadPath("path", "path: must not contain NUL characters")
         p = Path(path)
         if p.is_absolute() or path.startswith(("/", "\\", "~")):
-            raise ApiError(400, "path", f"path: must be relative to the checkpoints folder, got the absolute path {path!r}")
+            raise BadPath("path", f"path: must be relative to the checkpoints folder, got the absolute path {path!r}")
         if any(part == ".." for part in p.parts) or "\\" in path:
-            raise ApiError(400, "path", f"path: must stay inside the checkpoints folder ('..' and '\\' are not "
+            raise BadPath("path", f"path: must stay inside the checkpoints folder ('..' and '\\' are not "
                                         f"allowed; separate folders with '/'), got {path!r}")
         if len(path) > 1024:
-            raise ApiError(400, "path", f"path: at most 1024 characters, got {len(path)}")
+            raise BadPath("path", f"path: at most 1024 characters, got {len(path)}")
         root = self.checkpoints_dir.resolve()
         try:
             target = (root / p).resolve()    # follows symlinks: an escaping link ends outside root
         except (OSError, RuntimeError) as e:  # a name too long for the file system, a symlink loop
-            raise ApiError(400, "path", f"path: cannot be resolved ({e.strerror if isinstance(e, OSError) else e})") from None
+            raise BadPath("path", f"path: cannot be resolved ({e.strerror if isinstance(e, OSError) else e})") from None
         if target != root and root not in target.parents:
-            raise ApiError(403, "path", f"path: {path!r} leads outside the checkpoints folder (a symbolic link?); "
+            raise OutsideFolder("path", f"path: {path!r} leads outside the checkpoints folder (a symbolic link?); "
                                         "only directories inside it can be loaded")
         return target
 
@@ -163,14 +163,14 @@ class Registry:
         try:
             links = [child for child in directory.iterdir() if child.is_symlink()]
         except OSError as e:
-            raise ApiError(403, "path", f"path: {path!r} cannot be listed ({e.strerror})") from None
+            raise OutsideFolder("path", f"path: {path!r} cannot be listed ({e.strerror})") from None
         for link in links:
             try:
                 inside = root in link.resolve().parents
             except (OSError, RuntimeError):     # a symlink loop
                 inside = False
             if not inside:
-                raise ApiError(403, "path", f"path: {path!r} holds {link.name!r}, a symbolic link leading outside the "
+                raise OutsideFolder("path", f"path: {path!r} holds {link.name!r}, a symbolic link leading outside the "
                                             "checkpoints folder; only files inside it can be loaded")
 
     def load_checkpoint(self, path: str) -> AgentEntry:
@@ -180,7 +180,7 @@ class Registry:
         except OSError:
             is_checkpoint = False
         if not is_checkpoint:
-            raise ApiError(404, "path", f"path: {path!r} is not a checkpoint directory under the checkpoints folder "
+            raise NotFound("path", f"path: {path!r} is not a checkpoint directory under the checkpoints folder "
                                         f"(it needs {CONFIG_NAME} and a weights-*.safetensors file)")
         self._refuse_escaping_links(directory, path)
         try:
@@ -188,7 +188,7 @@ class Registry:
         except mocdqn.CheckpointError as e:
             root = str(self.checkpoints_dir.resolve())
             message = str(e).replace(root + os.sep, "")
-            raise ApiError(422, "path", f"path: corrupt checkpoint: {message}") from None
+            raise Invalid("path", f"path: corrupt checkpoint: {message}") from None
         rel = directory.relative_to(self.checkpoints_dir.resolve()).as_posix()
         entry = AgentEntry(f"ckpt-{slug(rel)}", agent, "checkpoint", directory, rel, f"{rel} ({_title(agent)})",
                            _mtime(directory))

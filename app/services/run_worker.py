@@ -1,16 +1,24 @@
 """The training process of a dashboard run (started with the multiprocessing "spawn" context).
 
-Imports only mocdqn, so that a child starts fast; it talks to the server through a Queue of
+Imports only mocdqn (and torch), so that a child starts fast; it talks to the server through a Queue of
 ``(kind, payload)`` messages: ``progress``, ``eval``, ``done`` or ``error``.
 """
 from __future__ import annotations
 
+import faulthandler
+import math
+import signal
 import traceback
+from pathlib import Path
+
+import torch
+
+import mocdqn
+from mocdqn.core import Support
+from mocdqn.training import train_run
 
 
 def evaluation_row(step: int, evals) -> dict:
-    import math
-
     rows = []
     for e in evals:
         frac = e.fraction_greedy
@@ -21,23 +29,12 @@ def evaluation_row(step: int, evals) -> dict:
 
 def main(spec: dict, out: str, stop, queue) -> None:
     """Train ``spec`` (validated by the server) into ``out``; ``stop`` is a multiprocessing Event."""
-    import faulthandler
-    import signal
-
     if hasattr(signal, "SIGUSR1"):   # `kill -USR1 <pid>` writes where a stuck worker is to <out>/worker-stack.txt
-        from pathlib import Path
-
         Path(out).mkdir(parents=True, exist_ok=True)
         stack_file = open(Path(out) / "worker-stack.txt", "w")  # noqa: SIM115 - open for the process's life
         faulthandler.register(signal.SIGUSR1, file=stack_file, all_threads=True)
     try:
-        import torch
-
         torch.set_num_threads(1)
-        import mocdqn
-        from mocdqn.support import Support
-        from mocdqn.training import train_run
-
         task = mocdqn.make_task(spec["env"], objectives=spec.get("objectives"), map=spec.get("map"))
         utilities = [mocdqn.utility(u, n_objectives=task.n_objectives) for u in spec["utilities"]]
         config = mocdqn.default_config(task.name, **spec.get("config", {}))

@@ -22,11 +22,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import mocdqn
-from mocdqn.support import MAX_ATOMS
-from mocdqn.utilities import MAX_FAMILY, UtilityError, expand_family
+from mocdqn import algorithms
+from mocdqn.core import MAX_ATOMS
+from mocdqn.io.files import atomic_write_bytes
+from mocdqn.utilities import MAX_FAMILY
 
-from ..errors import ApiError, from_library
+from ..errors import from_library
 from . import run_worker
+from .errors import Busy, Invalid, LimitReached, NotFound, Unavailable
 from .registry import Registry
 
 ACTIVE = ("queued", "running")
@@ -75,10 +78,10 @@ class Run:
 
 
 def build_spec(req: dict, max_steps: int) -> dict:
-    """Validate a POST /api/runs body into the worker's spec; raises ApiError naming the field."""
+    """Validate a POST /api/runs body into the worker's spec; raises Invalid naming the field."""
     steps = req["steps"]
     if steps > max_steps:
-        raise ApiError(422, "steps", f"steps: at most {max_steps:,} environment steps per run (max_steps), got {steps:,}")
+        raise Invalid("steps", f"steps: at most {max_steps:,} environment steps per run (max_steps), got {steps:,}")
     try:
         task = mocdqn.make_task(req["env"], objectives=req.get("objectives"), map=req.get("map"))
     except mocdqn.TaskError as e:
@@ -87,44 +90,31 @@ def build_spec(req: dict, max_steps: int) -> dict:
     listed = req.get("utilities") or []
     if len(listed) > MAX_FAMILY:        # before parsing them: a 1 MB body holds 100,000 utilities
         raise _too_many_learners("utilities", len(listed))
-    specs = []
-    if req.get("utility") is not None:
-        try:
-            specs.append(("utility", mocdqn.utility(req["utility"], n_objectives=d)))
-        except UtilityError as e:
-            raise from_library(e, "utility") from None
-    for k, u in enumerate(listed):
-        try:
-            specs.append((f"utilities.{k}", mocdqn.utility(u, n_objectives=d)))
-        except UtilityError as e:
-            raise from_library(e, f"utilities.{k}") from None
-    if req.get("family"):
-        try:
-            specs.extend(("family", u) for u in expand_family(req["family"], n_objectives=d))
-        except UtilityError as e:
-            raise from_library(e, "family") from None
-    utilities = [u for _, u in specs]
+    items = ([("utility", "utility", req["utility"])] if req.get("utility") is not None else []) + \
+        [(f"utilities.{k}", "utility", u) for k, u in enumerate(listed)] + \
+        ([("family", "family", req["family"])] if req.get("family") else [])
+    try:
+        utilities = algorithms.gather_utilities(items, d, duplicates_field="utilities")
+    except algorithms.FieldError as e:
+        raise from_library(e, e.field) from None
     if not utilities:
-        raise ApiError(422, "utility", "utility: give a utility, utilities [...] or a family, e.g. 'product'")
-    if len(utilities) > MAX_FAMILY:
-        raise _too_many_learners(specs[-1][0].split(".")[0], len(utilities))
-    if len(set(utilities)) != len(utilities):
-        raise ApiError(422, "utilities", "utilities: the same utility is given twice; every learner needs its own")
-    algo = req.get("algo") or ("distributed" if len(utilities) > 1 else "mo-cdqn")
-    if algo == "mo-cdqn" and len(utilities) != 1:
-        raise ApiError(422, "algo", f"algo: mo-cdqn trains one utility, got {len(utilities)}; use 'distributed'")
+        raise Invalid("utility", "utility: give a utility, utilities [...] or a family, e.g. 'product'")
+    try:
+        algo = algorithms.choose(req.get("algo"), len(utilities))
+    except algorithms.AlgorithmError as e:
+        raise from_library(e) from None
     base = task.default_support()
     n_atoms = req.get("n_atoms") or base["n_atoms"]
     if len(n_atoms) != d:
-        raise ApiError(422, "n_atoms", f"n_atoms: needs {d} values (one per objective), got {len(n_atoms)}")
+        raise Invalid("n_atoms", f"n_atoms: needs {d} values (one per objective), got {len(n_atoms)}")
     if any(n < 2 for n in n_atoms):
-        raise ApiError(422, "n_atoms", f"n_atoms: every objective needs >= 2 atoms, got {n_atoms}")
+        raise Invalid("n_atoms", f"n_atoms: every objective needs >= 2 atoms, got {n_atoms}")
     total = math.prod(n_atoms)      # checked before anything is allocated
     if total > MAX_ATOMS:
-        raise ApiError(422, "n_atoms", f"n_atoms: the joint grid would have {total:,} atoms; allowed at most {MAX_ATOMS:,} "
+        raise Invalid("n_atoms", f"n_atoms: the joint grid would have {total:,} atoms; allowed at most {MAX_ATOMS:,} "
                                        "(the product over objectives)")
     if total * len(utilities) > MAX_ATOMS:     # every learner has its own output layer of A x K logits
-        raise ApiError(422, "n_atoms", f"n_atoms: {len(utilities)} learners x {total:,} joint atoms = "
+        raise Invalid("n_atoms", f"n_atoms: {len(utilities)} learners x {total:,} joint atoms = "
                                        f"{total * len(utilities):,} network outputs per action; allowed at most "
                                        f"{MAX_ATOMS:,} (fewer atoms or learners)")
     support = {"v_min": req.get("v_min") or base["v_min"], "v_max": req.get("v_max") or base["v_max"], "n_atoms": n_atoms}
@@ -141,12 +131,12 @@ def build_spec(req: dict, max_steps: int) -> dict:
         config["eval_every"] = max(1, steps // 2)
     return {"env": task.name, "objectives": list(task.objectives), "map": task.map, "steps": int(steps),
             "seed": int(req.get("seed") or 0), "utilities": [u.to_json() for u in utilities],
-            "algorithm": "mo-cdqn" if algo == "mo-cdqn" else "distributed-mo-cdqn", "support": support,
+            "algorithm": algo, "support": support,
             "config": config}
 
 
-def _too_many_learners(field: str, n: int) -> ApiError:
-    return ApiError(422, field, f"{field}: a run trains at most {MAX_FAMILY} learners (utility, utilities and "
+def _too_many_learners(field: str, n: int) -> Invalid:
+    return Invalid(field, f"{field}: a run trains at most {MAX_FAMILY} learners (utility, utilities and "
                                 f"family together), got {n}")
 
 
@@ -164,8 +154,6 @@ class RunManager:
     # ------------------------------------------------------------------ records
     def _save_record(self, run: Run) -> None:
         """Write the run's record atomically into its folder (a crash leaves the previous one)."""
-        from mocdqn.checkpoint import atomic_write_bytes
-
         data = {"version": RECORD_VERSION, "spec": run.spec, **run.info()}
         try:
             atomic_write_bytes(run.out / RECORD_NAME, (json.dumps(data, indent=1) + "\n").encode())
@@ -210,7 +198,7 @@ class RunManager:
         with self._lock:
             run = self._runs.get(run_id)
         if run is None:
-            raise ApiError(404, "run", f"run: unknown run {run_id!r}")
+            raise NotFound("run", f"run: unknown run {run_id!r}")
         return run
 
     # ------------------------------------------------------------------ control
@@ -220,7 +208,7 @@ class RunManager:
             # a cancelled run counts until its worker has gone: the limit is on training processes
             active = sum(1 for r in self._runs.values() if not r.ended)
             if active >= self.max_concurrent:
-                raise ApiError(429, "runs", f"runs: at most {self.max_concurrent} runs may train at once "
+                raise LimitReached("runs", f"runs: at most {self.max_concurrent} runs may train at once "
                                             f"(max_concurrent_runs); {active} are running or stopping: wait or cancel one")
             run_id = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:6]
             run = Run(run_id, spec, self.root / run_id, spec["steps"],
@@ -236,7 +224,7 @@ class RunManager:
         except OSError as e:        # no memory or processes left: say so, do not leave a "running" ghost
             self._set(run, ("done", {}), status="failed", error=f"run: could not start a training process ({e})")
             run.events[-1] = ("done", run.info())
-            raise ApiError(503, "runs", f"runs: could not start a training process ({e})") from None
+            raise Unavailable("runs", f"runs: could not start a training process ({e})") from None
         self._set(run, status="running")
         self._save_record(run)
         threading.Thread(target=self._watch, args=(run, q), name=f"watch-{run_id}", daemon=True).start()
@@ -252,7 +240,7 @@ class RunManager:
             self._set(run, status="cancelled")
             return run
         if not run.ended:
-            raise ApiError(409, "run", f"run: {run_id!r} is still stopping (its worker is saving a checkpoint); "
+            raise Busy("run", f"run: {run_id!r} is still stopping (its worker is saving a checkpoint); "
                                        "delete it once it has ended (event: done)")
         with self._lock:
             self._runs.pop(run_id, None)

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-import mocdqn.checkpoint as ckpt
+from mocdqn.io import checkpoint as ckpt
 
-from ..errors import ApiError
-from .distribution import PROB_DECIMALS
+from .decision import PROB_DECIMALS
+from .errors import Invalid, NotFound
 from .registry import TIMELINE_NAME, AgentEntry
 
 
@@ -17,9 +17,9 @@ def parse_pair(text: str | None, d: int) -> tuple[int, int]:
     try:
         pair = [int(x) for x in (text or "0,1").split(",") if x.strip()]
     except ValueError:
-        raise ApiError(422, "objectives", f"objectives: expected two comma-separated indices in 0..{d - 1}, got {text!r}") from None
+        raise Invalid("objectives", f"objectives: expected two comma-separated indices in 0..{d - 1}, got {text!r}") from None
     if len(pair) != 2 or pair[0] == pair[1] or not all(0 <= o < d for o in pair):
-        raise ApiError(422, "objectives", f"objectives: two different indices in 0..{d - 1}, got {text!r}")
+        raise Invalid("objectives", f"objectives: two different indices in 0..{d - 1}, got {text!r}")
     return pair[0], pair[1]
 
 
@@ -27,16 +27,16 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int) -> dict:
     agent = entry.agent
     task, support = agent.task, agent.support
     if not 0 <= learner < agent.n_learners:
-        raise ApiError(422, "learner", f"learner: must be in 0..{agent.n_learners - 1}, got {learner}")
+        raise Invalid("learner", f"learner: must be in 0..{agent.n_learners - 1}, got {learner}")
     pair = parse_pair(objectives, task.n_objectives)
     load = getattr(ckpt, "load_timeline", None)
     try:
         tl = load(entry.directory) if load is not None and entry.has_timeline else None
     except ckpt.CheckpointError as e:
-        raise ApiError(422, "timeline", f"timeline: {TIMELINE_NAME} of {entry.id!r} is unreadable: "
+        raise Invalid("timeline", f"timeline: {TIMELINE_NAME} of {entry.id!r} is unreadable: "
                                         f"{str(e).split(': ', 1)[-1]}") from None
     if tl is None:
-        raise ApiError(404, "agent", f"agent: {entry.id!r} has no training timeline ({TIMELINE_NAME} in its checkpoint)")
+        raise NotFound("agent", f"agent: {entry.id!r} has no training timeline ({TIMELINE_NAME} in its checkpoint)")
     probs = np.asarray(tl.probs, dtype=np.float64)[:, learner]                 # [S, A, K]
     state = tuple(int(x) for x in np.asarray(tl.state if tl.state is not None else task.initial_state()).reshape(-1))
     acc = np.zeros(task.n_objectives) if tl.accrued is None else np.asarray(tl.accrued, dtype=np.float64)

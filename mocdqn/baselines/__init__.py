@@ -5,16 +5,11 @@
     policy.act(obs, accrued, t, greedy=True)     # int
     rows[-1]                                     # {"steps", "greedy_esr", "optimum", "fraction", "mean_return"}
 """
-from .common import (
-           BASELINES,
-           BaselineResult,
-           evaluate_policy,
-           make_learner,
-           train_baseline,
-)
+from .common import evaluate_policy
 from .eupg import EUPG, EUPGConfig
 from .mocac import MOCAC, MOCACConfig
 from .nsw_q import NSWQ, NSWQConfig
+from .registry import BASELINES, BaselineResult, make_learner, train_baseline
 
 __all__ = [
            "BASELINES",

@@ -1,4 +1,4 @@
-r"""What the three ESR baselines share: input features, a seeded MLP, masking, clean evaluation, dispatch.
+r"""What the three ESR baselines share: input features, a seeded MLP, masking, clean evaluation.
 
 Conventions are MO-CDQN's (``mocdqn.evaluation``): at time t the accrued return is
 :math:`G_{acc,t} = \sum_{k<t} \gamma^k r_k`, the episode return is :math:`G = G_{acc,T}`, and
@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from ..envs import Task
-from ..oracle import exact_optimum, fraction_of_optimum
 from ..utilities import Utility
 
 #: ``act(obs, accrued float64 [d], t) -> action``: a policy as evaluation sees it.
@@ -141,80 +139,6 @@ def evaluate_policy(task: Task, act: ActFn, utility: Utility, episodes: int, see
     returns = run_policy(task, act, episodes, seed)
     esr = float(utility(torch.as_tensor(returns, dtype=torch.float64)).mean())
     return esr, tuple(float(x) for x in returns.mean(0))
-
-
-# ------------------------------------------------------------------------------------------ dispatch
-@dataclass(frozen=True)
-class BaselineResult:
-    """A trained baseline: its greedy policy and the evaluations made during training.
-
-    ``rows``: one dict per evaluation, ``{"steps", "greedy_esr", "optimum", "fraction", "mean_return"}``.
-    Unpacks as ``policy, rows = train_baseline(...)``.
-    """
-
-    name: str
-    seed: int
-    steps: int
-    policy: Any
-    rows: list[dict] = field(default_factory=list)
-
-    def __iter__(self) -> Iterator[Any]:
-        return iter((self.policy, self.rows))
-
-    @property
-    def final(self) -> dict:
-        return self.rows[-1]
-
-
-BASELINES = ("eupg", "mocac", "nsw-q")
-
-
-def make_learner(name: str, task: Task, utility: Utility, steps: int, seed: int, config: Any = None) -> Learner:
-    """Build the named baseline's learner (``config`` None: its defaults)."""
-    key = name.strip().lower().replace("_", "-")
-    if key == "eupg":
-        from .eupg import EUPG, EUPGConfig
-        return EUPG(task, utility, config or EUPGConfig(), seed=seed)
-    if key == "mocac":
-        from .mocac import MOCAC, MOCACConfig
-        return MOCAC(task, utility, config or MOCACConfig(), seed=seed)
-    if key in ("nsw-q", "nsw-ql", "nsw-q-learning", "nswq"):
-        from .nsw_q import NSWQ, NSWQConfig
-        return NSWQ(task, utility, config or NSWQConfig(), seed=seed, total_steps=steps)
-    raise ValueError(f"name: unknown baseline {name!r}; allowed: {', '.join(BASELINES)}")
-
-
-def train_baseline(name: str, task: Task, utility: Utility, steps: int, seed: int, config: Any = None,
-                   on_eval: Callable[[dict], None] | None = None, eval_every: int | None = None,
-                   eval_episodes: int = 20) -> BaselineResult:
-    """Train a baseline for ``steps`` environment steps; evaluate its greedy policy every
-    ``eval_every`` steps (None: only at the end) and at the end, against the exact optimum.
-
-    Greedy evaluation uses one episode on deterministic tasks and ``eval_episodes`` otherwise.
-    """
-    check_int("train_baseline", "steps", steps)
-    if eval_every is not None:
-        check_int("train_baseline", "eval_every", eval_every)
-    learner = make_learner(name, task, utility, steps, seed, config)
-    optimum = float(exact_optimum(task, utility).value)
-    n_eval = 1 if task.deterministic else eval_episodes
-    rows: list[dict] = []
-
-    def evaluate(step: int) -> None:
-        esr, mean_return = evaluate_policy(task, lambda o, a, t: learner.policy.act(o, a, t, greedy=True),
-                                           utility, n_eval, seed=10_000 + seed)
-        row = {"steps": step, "greedy_esr": esr, "optimum": optimum,
-               "fraction": fraction_of_optimum(esr, optimum), "mean_return": list(mean_return)}
-        rows.append(row)
-        if on_eval is not None:
-            on_eval(row)
-
-    for step in range(1, steps + 1):
-        learner.env_step()
-        if eval_every is not None and step % eval_every == 0 and step != steps:
-            evaluate(step)
-    evaluate(steps)
-    return BaselineResult(name, seed, steps, learner.policy, rows)
 
 
 class ActorPolicy:

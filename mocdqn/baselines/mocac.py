@@ -29,10 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..agent import translated_atoms
+from ..core import Support, project
 from ..envs import Task
-from ..projection import project
-from ..support import Support
+from ..learn.agent import translated_atoms
 from ..utilities import Utility
 from .common import (
     ActorPolicy,

@@ -1,50 +1,38 @@
-"""Environments and tasks. Importing this package registers our Gymnasium ids (and nothing else):
+"""Environments and tasks. Importing this package imports every environment folder below it, each
+of which registers itself (its Gymnasium ids, its `Environment` for `make_task`) and nothing else:
 
-- `mocdqn/toy-momdp-v0`: the paper's toy MO-MDP (`mocdqn.envs.toy.ToyMOMDP`)
-- `mocdqn/deep-sea-treasure-mocac-v0`: Deep-Sea-Treasure on the MOCAC paper's 12x11 map
+- ``toy/``: the paper's toy MO-MDP (``mocdqn/toy-momdp-v0``)
+- ``fruit_tree/``: MO-Gymnasium's Fruit-Tree at depth 7
+- ``deep_sea_treasure/``: MO-Gymnasium's Deep-Sea-Treasure and its maps
+- ``deep_sea_treasure_mocac/``: the MOCAC paper's 12x11 map (``mocdqn/deep-sea-treasure-mocac-v0``)
+
+Adding an environment is adding a folder (an ``__init__.py`` that calls :func:`register`).
 """
+import importlib
+import pkgutil
 
 import gymnasium
 
-REGISTERED_IDS = ("mocdqn/toy-momdp-v0", "mocdqn/deep-sea-treasure-mocac-v0")
+from .task import Environment, Model, ModelGraph, Task, TaskError, environment, environment_names, make_task, register
+from .wrappers import KeepObjectives
 
-if "mocdqn/toy-momdp-v0" not in gymnasium.registry:
-    gymnasium.register(id="mocdqn/toy-momdp-v0", entry_point="mocdqn.envs.toy:ToyMOMDP", max_episode_steps=2)
-if "mocdqn/deep-sea-treasure-mocac-v0" not in gymnasium.registry:
-    gymnasium.register(
-        id="mocdqn/deep-sea-treasure-mocac-v0",
-        entry_point="mocdqn.envs.deep_sea_treasure:DeepSeaTreasureMOCAC",
-        max_episode_steps=100,
-    )
+for _folder in pkgutil.iter_modules(__path__):
+    if _folder.ispkg:
+        importlib.import_module(f"{__name__}.{_folder.name}")
 
-from mocdqn.envs.deep_sea_treasure import DST_ENV_IDS, MOCAC_MAP, MOCAC_TREASURES, DeepSeaTreasureMOCAC  # noqa: E402
-from mocdqn.envs.tasks import (  # noqa: E402
-    DST_MAP_ALIASES,
-    DST_MAPS,
-    FRUIT_TREE_DEPTH,
-    TASK_ALIASES,
-    TASK_NAMES,
-    Task,
-    TaskError,
-    make_task,
-)
-from mocdqn.envs.toy import ToyMOMDP  # noqa: E402
-from mocdqn.envs.wrappers import KeepObjectives  # noqa: E402
+#: The Gymnasium ids this package registers.
+REGISTERED_IDS = tuple(sorted(env_id for env_id in gymnasium.registry if env_id.startswith("mocdqn/")))
 
 __all__ = [
-    "DST_ENV_IDS",
-    "DST_MAPS",
-    "DST_MAP_ALIASES",
-    "FRUIT_TREE_DEPTH",
-    "MOCAC_MAP",
-    "MOCAC_TREASURES",
     "REGISTERED_IDS",
-    "TASK_ALIASES",
-    "TASK_NAMES",
-    "DeepSeaTreasureMOCAC",
+    "Environment",
     "KeepObjectives",
+    "Model",
+    "ModelGraph",
     "Task",
     "TaskError",
-    "ToyMOMDP",
+    "environment",
+    "environment_names",
     "make_task",
+    "register",
 ]

@@ -18,7 +18,7 @@ import pytest
 import torch
 
 import mocdqn
-from mocdqn.checkpoint import save_timeline, timeline_snapshot
+from mocdqn.io.checkpoint import save_timeline, timeline_snapshot
 from mocdqn.utilities import expand_family
 
 torch.set_num_threads(1)
@@ -42,7 +42,7 @@ def _trained_toy(cache_dir: Path) -> Path:
 
 
 def _initialised(task: mocdqn.Task, utilities, out: Path, seed: int = 0) -> Path:
-    from mocdqn.training import new_agent
+    from mocdqn.learn.trainer import new_agent
 
     agent = new_agent(task, utilities, mocdqn.default_config(task.name), seed=seed)
     mocdqn.save(agent, out)

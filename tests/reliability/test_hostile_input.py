@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from mocdqn.support import MAX_ABS_VALUE, MAX_ATOMS
+from mocdqn.core.support import MAX_ABS_VALUE, MAX_ATOMS
 from mocdqn.utilities import MAX_FAMILY
 
 from .helpers import LIMITS, SHIPPED, TOY, child_pids, client_error

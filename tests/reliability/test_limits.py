@@ -12,7 +12,7 @@ from pathlib import Path
 from benchmarks.load import wait_run
 
 import mocdqn
-from mocdqn.metrics import read_eval_csv
+from mocdqn.io.metrics import read_eval_csv
 
 from ..sse import parse_sse
 from .helpers import ENDED, TOY, child_pids, client_error, run_dir

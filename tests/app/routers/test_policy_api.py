@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import mocdqn
+from mocdqn.exact.oracle import Oracle
 
 
 def post(client, agent, **body):
@@ -27,7 +28,7 @@ def test_every_listed_state_is_what_distribution_and_a_fresh_oracle_say(client, 
     assert [s["id"] for s in body["states"]] == [s["id"] for s in listed]
     task = agents[agent].task
     u = mocdqn.utility(body["utility_spec"], n_objectives=task.n_objectives)
-    oracle = mocdqn.oracle.Oracle(task, u)
+    oracle = Oracle(task, u)
     # every state for the small tasks, a spread of them on DST
     for row in body["states"][:: max(1, len(body["states"]) // 12)]:
         one = client.post(f"/api/agents/{agent}/distribution", json={

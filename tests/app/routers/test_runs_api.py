@@ -8,7 +8,7 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from mocdqn.support import MAX_ATOMS
+from mocdqn.core.support import MAX_ATOMS
 
 from ...sse import parse_sse
 

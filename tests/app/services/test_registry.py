@@ -3,16 +3,16 @@ from __future__ import annotations
 
 import pytest
 
-from app.errors import ApiError
+from app.services.errors import BadPath, DomainError, NotFound, OutsideFolder
 from app.services.registry import Registry
 
 
 def test_missing_agents_folder_is_empty(tmp_path):
     reg = Registry(tmp_path / "nothing", tmp_path)
     assert reg.list() == []
-    with pytest.raises(ApiError) as e:
+    with pytest.raises(NotFound) as e:
         reg.get("toy-product")
-    assert e.value.status == 404 and e.value.field == "agent"
+    assert e.value.field == "agent"
 
 
 def test_broken_shipped_agent_is_skipped(tmp_path, layout_root):
@@ -28,9 +28,9 @@ def test_broken_shipped_agent_is_skipped(tmp_path, layout_root):
 @pytest.mark.parametrize("path", ["..", "a/../..", "/tmp", "~/x", "a\\..\\b"])
 def test_resolve_refuses(tmp_path, path):
     reg = Registry(tmp_path, tmp_path)
-    with pytest.raises(ApiError) as e:
+    with pytest.raises(DomainError) as e:
         reg.resolve_checkpoint_path(path)
-    assert e.value.status in (400, 403) and e.value.field == "path"
+    assert isinstance(e.value, (BadPath, OutsideFolder)) and e.value.field == "path"
 
 
 def test_resolve_inside(tmp_path):

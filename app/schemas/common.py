@@ -1,0 +1,19 @@
+"""What every resource's schemas share: strict requests, finite numbers, utility specs."""
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+UtilitySpec = dict[str, Any] | str
+"""``{"name": ..., "params": {...}}`` or a compact spec such as ``"dst-debt:debt=20,deadline=17"``."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class UtilityJSON(BaseModel):
+    name: str
+    params: dict[str, Any] = {}

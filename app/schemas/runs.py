@@ -1,0 +1,47 @@
+"""Training runs (POST /api/runs and friends)."""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+from .common import Finite, Strict, UtilitySpec
+
+
+class RunRequest(Strict):
+    env: str = Field(description="toy, fruit-tree or deep-sea-treasure")
+    objectives: list[int] | None = None
+    map: str | None = None
+    utility: UtilitySpec | None = None
+    utilities: list[UtilitySpec] | None = None
+    family: str | None = Field(None, description="e.g. 'dst-debt:debt=20,deadline=15..19' (one learner each)")
+    algo: Literal["mo-cdqn", "distributed"] | None = None
+    steps: int = Field(gt=0, description="environment steps (at most Settings.max_steps)")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed, 0..2**32-1")
+    n_atoms: list[int] | None = Field(None, description="atoms per objective (default per environment)")
+    v_min: list[Finite] | None = None
+    v_max: list[Finite] | None = None
+
+
+class LearnerEval(BaseModel):
+    learner: int
+    utility: str
+    esr: float
+    optimum: float
+    fraction: float | None
+
+
+class EvalRow(BaseModel):
+    steps: int
+    learners: list[LearnerEval]
+
+
+class RunInfo(BaseModel):
+    id: str
+    status: Literal["queued", "running", "finished", "failed", "cancelled"]
+    steps_done: int
+    steps_total: int
+    evaluations: list[EvalRow]
+    agent_id: str | None
+    error: str | None
+    created: str

@@ -1,0 +1,118 @@
+"""What several commands parse alike: environments, hyper-parameters, supports, numbers, states."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from typing import Any
+
+import numpy as np
+
+from ..core import Support
+from ..envs import environment_names, make_task
+from ..learn.config import Config, default_config, field_docs
+
+
+class CLIError(ValueError):
+    """A bad command-line argument; the message starts with its name."""
+
+
+def floats(name: str, text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(x) for x in str(text).replace(" ", "").split(",") if x != ""]
+    except ValueError:
+        raise CLIError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+
+
+def ints(name: str, text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        return [int(x) for x in str(text).replace(" ", "").split(",") if x != ""]
+    except ValueError:
+        raise CLIError(f"{name}: expected comma-separated whole numbers, got {text!r}") from None
+
+
+def add_task_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("env", help=f"environment: {', '.join(environment_names())} (alias dst)")
+    p.add_argument("--objectives", help="objective indices to keep, e.g. 0,1,2 (fruit-tree; default 0,1,2)")
+    p.add_argument("--map", help="deep-sea-treasure map: default, concave, mirrored, mocac")
+    p.add_argument("--gamma", help="discount, one value or one per objective (default per environment)")
+    p.add_argument("--horizon", type=int, help="episode time limit in steps (default per environment)")
+
+
+def task_from_args(args):
+    gamma = floats("gamma", args.gamma)
+    if gamma is not None and len(gamma) == 1:
+        gamma = gamma[0]
+    return make_task(args.env, objectives=ints("objectives", args.objectives), map=args.map, gamma=gamma,
+                     horizon=args.horizon)
+
+
+def add_config_args(p: argparse.ArgumentParser) -> None:
+    docs = field_docs()
+    g = p.add_argument_group("hyper-parameters (defaults per environment, see mocdqn.config.ENV_DEFAULTS)")
+    for f in dataclasses.fields(Config):
+        flag = "--" + f.name.replace("_", "-")
+        help_text = docs.get(f.name, "")
+        if f.type in ("bool", bool):
+            g.add_argument(flag, dest=f"hp_{f.name}", action=argparse.BooleanOptionalAction, default=None, help=help_text)
+        elif f.name == "hidden":
+            g.add_argument(flag, dest=f"hp_{f.name}", default=None, help=help_text + " Comma-separated, e.g. 256,256.")
+        elif f.type in ("str", str):
+            g.add_argument(flag, dest=f"hp_{f.name}", default=None, metavar="STR", help=help_text)
+        else:
+            typ = int if f.type in ("int", int) else float
+            g.add_argument(flag, dest=f"hp_{f.name}", type=typ, default=None, metavar=typ.__name__.upper(), help=help_text)
+
+
+def config_from_args(args, task):
+    overrides: dict[str, Any] = {}
+    for key, value in vars(args).items():
+        if key.startswith("hp_") and value is not None:
+            name = key[3:]
+            if name == "hidden":
+                value = tuple(ints("hidden", value) or ())
+            overrides[name] = value
+    return default_config(task.name, **overrides)
+
+
+def support_from_args(args, task):
+    base = task.default_support()
+    d = task.n_objectives
+    v_min = floats("v-min", args.v_min) or base["v_min"]
+    v_max = floats("v-max", args.v_max) or base["v_max"]
+    n_atoms = ints("n-atoms", args.n_atoms) or base["n_atoms"]
+    return Support(v_min=v_min, v_max=v_max, n_atoms=n_atoms, n_objectives=d)
+
+
+def print_json(obj) -> None:
+    print(json.dumps(obj, indent=2, default=json_default))
+
+
+def json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(type(o).__name__)
+
+
+def fmt(vec) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in vec) + ")"
+
+
+def parse_state(task, text: str):
+    values = floats("state", text)
+    obs = task.observation(task.initial_state())
+    shape = np.asarray(obs).shape
+    size = int(np.prod(shape)) if shape else 1
+    if len(values) != size:
+        raise CLIError(f"state: {task.name} observations have {size} value(s), got {len(values)}")
+    arr = np.asarray(values, dtype=np.asarray(obs).dtype).reshape(shape)
+    known = [np.asarray(task.observation(s)) for s in task.states()]
+    if not any(np.array_equal(arr, k) for k in known):
+        raise CLIError(f"state: {text!r} is not a reachable state of {task.name}")
+    return arr

@@ -1,0 +1,31 @@
+"""``mocdqn evaluate``: a checkpoint's learners against the exact optimum, on a clean environment."""
+from __future__ import annotations
+
+from ..evaluation import evaluate
+from ..io.checkpoint import load
+from .args import CLIError, print_json
+
+
+def add_parser(sub) -> None:
+    ev = sub.add_parser("evaluate", help="evaluate a checkpoint against the exact optimum")
+    ev.add_argument("dir")
+    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--seed", type=int, default=10_000)
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(run=cmd_evaluate)
+
+
+def cmd_evaluate(args) -> int:
+    if args.episodes <= 0:
+        raise CLIError(f"episodes: must be a whole number > 0, got {args.episodes}")
+    agent = load(args.dir)
+    evals = [evaluate(agent, m, args.episodes, seed=args.seed) for m in range(agent.n_learners)]
+    if args.json:
+        print_json({"dir": str(args.dir), "steps": agent.steps, "objective_names": list(agent.task.objective_names),
+                     "evaluations": [e.to_json() for e in evals]})
+        return 0
+    print(f"{args.dir}: {agent.algorithm} on {agent.task.name} ({', '.join(agent.task.objective_names)}), {agent.steps} steps")
+    for ev in evals:
+        print(f"learner {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f} ({ev.fraction_greedy:.4f} of optimum "
+              f"{ev.optimum:.4f}), softmax ESR {ev.softmax.esr:.4f} ({ev.fraction_softmax:.4f}), {args.episodes} episodes")
+    return 0

@@ -1,0 +1,159 @@
+r"""Projection of the distributional Bellman target onto the fixed grid.
+
+For a categorical distribution ``p`` over the joint atoms ``z`` of a
+:class:`~mocdqn.core.support.Support`, the target ``r + gamma * Z`` puts mass ``p_k`` on the
+point ``T z_k = r + gamma * z_k`` (per objective), which in general is not an atom.
+The *multilinear split* shares that mass among the ``2^d`` atoms around ``T z_k``:
+per objective j the weight of atom ``z_{j,i}`` is the hat kernel
+
+.. math::  h_{j,i}(x) = \Big[1 - \frac{|\mathrm{clip}(x, V_{MIN_j}, V_{MAX_j}) - z_{j,i}|}{\Delta z_j}\Big]_0^1
+
+and the joint weight is the product over objectives. For d = 1 this is exactly the
+C51 projection (Bellemare et al. 2017, Alg. 1). Because the kernel is a product, the
+projection factorises: apply the one-dimensional projection matrix
+``W_j[b, i, s] = h_{j,i}(r_{b,j} + gamma_{b,j} z_{j,s})`` along axis j, one axis at a
+time. Each step is a batched matrix product, ``O(B K n_j)`` instead of the
+``O(B K 2^d)`` scatter with its index arithmetic, and it has no special cases: a target
+on an atom gives weights (1, 0) and a clipped target lands on the edge atom, so mass is
+conserved (each column of ``W_j`` sums to one) without the floor == ceil fix-ups of
+public C51 code.
+"""
+from __future__ import annotations
+
+import functools
+
+import torch
+
+from .support import Support
+
+
+@functools.lru_cache(maxsize=64)
+def _axis_atoms(lo: float, hi: float, n: int, device) -> torch.Tensor:
+    return torch.linspace(lo, hi, n, dtype=torch.float64, device=device)
+
+
+def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Support, j: int) -> torch.Tensor:
+    """One-dimensional projection matrices for objective j.
+
+    Args:
+        rewards_j: ``[B]`` rewards of objective j.
+        discounts_j: ``[B]`` discount of objective j (0 on terminal transitions).
+    Returns:
+        ``W [B, n_j (target atom), n_j (source atom)]``; every column sums to 1.
+    """
+    dtype, device = rewards_j.dtype, rewards_j.device
+    z = _axis_atoms(support.v_min[j], support.v_max[j], support.n_atoms[j], device)
+    tz = (rewards_j.double()[:, None] + discounts_j.double()[:, None] * z[None, :]).clamp(support.v_min[j], support.v_max[j])
+    # float64 for the kernel so that targets on atoms split as exactly (1, 0)
+    w = (1.0 - (tz[:, None, :] - z[None, :, None]).abs() / support.delta[j]).clamp_(0.0, 1.0)
+    return w.to(dtype)
+
+
+def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:
+    """Project ``r + discount * Z`` onto ``support`` (exact multilinear split).
+
+    Args:
+        probs: ``[B, K]`` source distributions over the joint atoms (C order), or
+            ``[G, B, K]``: G groups (e.g. learners) of distributions for the same B
+            transitions, which share each row's projection matrices (built once, not G times).
+        rewards: ``[B, d]`` rewards.
+        discounts: ``[B, d]`` per-objective discounts, 0 where the transition is terminal.
+        support: the grid, with ``K = prod(n_atoms)``.
+    Returns:
+        Projected distributions shaped like ``probs`` (same dtype); each row keeps its mass.
+
+    Worked example (Dopamine's C51 test): onto the grid [3..7], source weights
+    [.1, .2, .3, .2, .2], reward -6, discount 2 shift the atoms to [0, 2, 4, 6, 8]:
+
+    >>> s = Support(v_min=[3], v_max=[7], n_atoms=[5])
+    >>> p = torch.tensor([[.1, .2, .3, .2, .2]])
+    >>> project(p, torch.tensor([[-6.]]), torch.tensor([[2.]]), s).tolist()  # doctest: +ELLIPSIS
+    [[0.3..., 0.3..., 0.0, 0.2..., 0.2...]]
+    """
+    if probs.dim() not in (2, 3):
+        raise ValueError(f"probs: expected [B, K] or [G, B, K], got shape {tuple(probs.shape)}")
+    G = probs.shape[0] if probs.dim() == 3 else 1
+    B, K = probs.shape[-2:]
+    d = support.n_objectives
+    if K != support.n_total:
+        raise ValueError(f"probs: expected {support.n_total} atoms per row (support {support.n_atoms}), got {K}")
+    if rewards.shape != (B, d) or discounts.shape != (B, d):
+        raise ValueError(f"rewards/discounts: expected shape ({B}, {d}), got {tuple(rewards.shape)} and {tuple(discounts.shape)}")
+    rewards = rewards.to(probs.dtype)
+    discounts = discounts.to(probs.dtype)
+    n = support.n_atoms
+    # rows first: [B, G, K], so that the groups are one more leading axis of each row's grid
+    p = probs.reshape(G, B, K).transpose(0, 1) if G > 1 else probs.reshape(B, K)
+    for j in range(d):
+        w = axis_kernel(rewards[:, j], discounts[:, j], support, j)      # [B, n_j, n_j]
+        pre = G
+        for m in n[:j]:
+            pre *= m
+        post = K * G // (pre * n[j])
+        if post == 1:
+            # last axis: [B, pre, n_src] @ [B, n_src, n_tgt]
+            p = torch.bmm(p.reshape(B, pre, n[j]), w.transpose(1, 2))
+        elif pre == 1:
+            # first axis: [B, n_tgt, n_src] @ [B, n_src, post]
+            p = torch.bmm(w, p.reshape(B, n[j], post))
+        else:
+            # middle axis: einsum picks a permute + bmm (a broadcast matmul would expand w)
+            p = torch.einsum("bts,bpsq->bptq", w, p.reshape(B, pre, n[j], post))
+    if G > 1:
+        return p.reshape(B, G, K).transpose(0, 1).reshape(probs.shape)
+    return p.reshape(probs.shape)
+
+
+def project_points(points: torch.Tensor, weights: torch.Tensor, support: Support) -> torch.Tensor:
+    """Multilinear split of a weighted point set onto the grid.
+
+    Args:
+        points: ``[N, d]`` return vectors; weights: ``[N]`` (e.g. probabilities).
+    Returns:
+        ``[K]`` distribution over the joint atoms (float64): the projection of
+        ``sum_n weights_n * delta(points_n)``; used for the exact "truth on the same grid".
+    """
+    points = torch.as_tensor(points, dtype=torch.float64)
+    weights = torch.as_tensor(weights, dtype=torch.float64)
+    N, d = points.shape
+    out = weights.clone()[:, None]  # [N, 1]
+    for j in range(d):
+        zero = torch.zeros(N, dtype=torch.float64)
+        # a delta at the point is "reward = point, discount 0" applied to any source atom
+        w = axis_kernel(points[:, j], zero, support, j)[:, :, 0]  # [N, n_j]
+        out = (out[:, :, None] * w[:, None, :]).reshape(N, -1)
+    return out.sum(0)
+
+
+def project_scatter(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:
+    """The straightforward alternative: scatter each atom's mass to its 2^d corners.
+
+    Same result as :func:`project` (up to float rounding); kept as the benchmark's
+    baseline. Vectorised over batch and atoms (a loop over the 2^d corners only), with
+    public C51 code's ``floor == ceil`` fix-up (all mass to the lower corner).
+    """
+    B, K = probs.shape
+    d = support.n_objectives
+    dtype = probs.dtype
+    atoms = support.atoms_tensor(dtype, probs.device)                   # [K, d]
+    lo = torch.tensor(support.v_min, dtype=dtype)
+    hi = torch.tensor(support.v_max, dtype=dtype)
+    dz = torch.tensor(support.delta, dtype=dtype)
+    tz = (rewards.to(dtype)[:, None, :] + discounts.to(dtype)[:, None, :] * atoms[None]).clamp(lo, hi)  # [B, K, d]
+    b = (tz - lo) / dz
+    lower, upper = b.floor().long(), b.ceil().long()
+    w_upper = b - lower.to(dtype)
+    w_lower = torch.where(lower == upper, torch.ones_like(b), upper.to(dtype) - b)
+    strides = [1] * d
+    for j in range(d - 2, -1, -1):
+        strides[j] = strides[j + 1] * support.n_atoms[j + 1]
+    out = torch.zeros(B * K, dtype=dtype, device=probs.device)
+    offset = (torch.arange(B, device=probs.device) * K)[:, None]
+    for corner in range(2 ** d):
+        index, mass = offset, probs
+        for j in range(d):
+            up = (corner >> (d - 1 - j)) & 1
+            index = index + (upper[..., j] if up else lower[..., j]) * strides[j]
+            mass = mass * (w_upper[..., j] if up else w_lower[..., j])
+        out.index_add_(0, index.reshape(-1), mass.reshape(-1))
+    return out.view(B, K)

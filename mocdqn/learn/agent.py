@@ -1,0 +1,345 @@
+r"""The MO-CDQN agent: learned multivariate return distributions and ESR action selection.
+
+At time t with accumulated return :math:`G_{acc} = \sum_{k<t} \gamma^k r_k`, the episode
+return if action a is taken is :math:`G_{acc} + \gamma^t Z(s_t, a)` (READING-NOTES item 1:
+:math:`\gamma^t`, not the paper's :math:`\gamma^{t+1}`). The agent scores each action by
+the expected utility of that translated distribution (Alg. 2) and acts greedily or by a
+softmax over those scores.
+
+An agent holds M >= 1 learners (one utility each) computed as one batched network;
+M = 1 is single-policy MO-CDQN, M > 1 Distributed MO-CDQN (paper Sec. 4.2).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from .. import algorithms
+from ..core import Support
+from ..utilities import Utility, evaluate_many
+from ..utilities import utility as make_utility
+from .config import Config
+from .network import DistributionNetwork
+
+
+def translated_atoms(atoms: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor, gamma: torch.Tensor) -> torch.Tensor:
+    """Episode returns ``G_acc + gamma^t z`` for every atom.
+
+    Args:
+        atoms: ``[K, d]``; accrued: ``[B, d]``; t: ``[B]`` decision times; gamma: ``[d]``.
+    Returns:
+        ``[B, K, d]``.
+    """
+    scale = gamma[None, :] ** t.to(gamma.dtype)[:, None]          # [B, d]
+    return accrued[:, None, :] + scale[:, None, :] * atoms[None, :, :]
+
+
+def expected_utilities(probs: torch.Tensor, returns: torch.Tensor, utilities: Sequence[Utility]) -> torch.Tensor:
+    """Expected utility per learner and action.
+
+    Args:
+        probs: ``[M, B, A, K]`` distributions; returns: ``[B, K, d]`` translated atoms;
+        utilities: M utilities (learner m scalarises with ``utilities[m]``).
+    Returns:
+        ``[M, B, A]``: ``sum_k p_k u_m(returns_k)``.
+    """
+    u = evaluate_many(utilities, returns)                            # [M, B, K], one call per utility family
+    return torch.einsum("mbak,mbk->mba", probs, u.to(probs.dtype))
+
+
+def softmax_policy(q: torch.Tensor, temperature: float, epsilon: float) -> torch.Tensor:
+    """``(1 - epsilon) * softmax(q / temperature) + epsilon * uniform`` over the last axis, max subtracted.
+
+    Illegal actions carry ``q = -inf`` (see :meth:`Agent.scores`) and get probability 0; the
+    uniform part covers the legal actions only.
+    """
+    legal = torch.isfinite(q)
+    z = (q - q.max(dim=-1, keepdim=True).values) / temperature
+    p = torch.softmax(z, dim=-1)
+    uniform = legal.to(p.dtype) / legal.sum(-1, keepdim=True).clamp(min=1)
+    return (1.0 - epsilon) * p + epsilon * uniform
+
+
+def mask_illegal(q: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
+    """``q [..., B, A]`` with ``-inf`` where ``legal [B, A]`` is False."""
+    return q.masked_fill(~legal, float("-inf"))
+
+
+def time_feature_count(task, config: Config) -> int:
+    """Network inputs encoding the decision time: one scaled number, or one per step (one-hot over
+    0..horizon, or thermometer: input k is 1 when t >= k, k = 1..horizon)."""
+    if config.time_features == "onehot":
+        return task.horizon + 1
+    if config.time_features == "thermometer":
+        return task.horizon
+    return 1
+
+
+def network_dims(task, support: Support, n_learners: int, config: Config) -> dict:
+    """The `DistributionNetwork` arguments of an agent; a checkpoint's weights are checked against
+    them before any network is allocated."""
+    return {"n_learners": n_learners, "n_in": task.n_features + task.n_objectives + time_feature_count(task, config),
+            "n_actions": task.n_actions, "n_atoms": support.n_total, "hidden": tuple(config.hidden)}
+
+
+@dataclass(frozen=True)
+class Learner:
+    """One learner of an agent: its index and the utility it was trained for."""
+
+    index: int
+    utility: Utility
+
+    def to_json(self) -> dict:
+        return {"index": self.index, "utility": self.utility.to_json(), "spec": self.utility.spec}
+
+
+@dataclass(frozen=True)
+class ReturnDistribution:
+    """The learned future-return distribution per action at one (state, accrued, t)."""
+
+    probs: np.ndarray               # [A, K]
+    atoms: np.ndarray               # [K, d] support atoms (future return Z, not yet translated)
+    expected_return: np.ndarray     # [A, d]  E[Z(s, a)]
+    expected_utility: np.ndarray    # [A]     E[u(G_acc + gamma^t Z(s, a))]
+    greedy_action: int
+    learner: int                    # which learner's distributions these are
+    learner_utility: Utility        # the utility that learner was trained for
+    utility: Utility                # the utility that scored the actions
+    answered_by: str                # "learner" (trained for it), "nearest-learner" or "rescalarised"
+    accrued: np.ndarray             # [d]
+    t: int
+    legal: np.ndarray               # [A] bool: actions allowed at this state (greedy_action is one of them)
+    support: Support
+    objective_names: tuple[str, ...]
+    action_names: tuple[str, ...]
+
+    def marginal(self, action: int, objectives: Sequence[int]) -> np.ndarray:
+        """Marginal over ``objectives`` of action's distribution, ``[n_o0, n_o1, ...]``."""
+        return self.support.marginal(self.probs[action], objectives)
+
+    def to_json(self, include_probs: bool = True) -> dict:
+        out: dict[str, Any] = {
+            "objective_names": list(self.objective_names),
+            "action_names": list(self.action_names),
+            "support": self.support.to_json(),
+            "accrued": self.accrued.tolist(),
+            "t": self.t,
+            "learner": self.learner,
+            "learner_utility": self.learner_utility.to_json(),
+            "utility": self.utility.to_json(),
+            "answered_by": self.answered_by,
+            "greedy_action": self.greedy_action,
+            "actions": [
+                {"action": a, "name": self.action_names[a], "legal": bool(self.legal[a]),
+                 "expected_return": self.expected_return[a].tolist(),
+                 "expected_utility": float(self.expected_utility[a])}
+                for a in range(self.probs.shape[0])
+            ],
+        }
+        if include_probs:
+            out["probs"] = self.probs.tolist()
+        return out
+
+
+class Agent:
+    """M learners over one task and support, computed by one batched network.
+
+    Built by :func:`mocdqn.train` or loaded with :func:`mocdqn.load`.
+    """
+
+    def __init__(self, task, support: Support, utilities: Sequence[Utility], config: Config,
+                 network: DistributionNetwork | None = None, *, seed: int = 0, steps: int = 0,
+                 algorithm: str | None = None, metadata: dict | None = None):
+        if support.n_objectives != task.n_objectives:
+            raise ValueError(f"support: has {support.n_objectives} objectives, the task has {task.n_objectives}")
+        if not utilities:
+            raise ValueError("utilities: at least one utility is needed")
+        self.task = task
+        self.support = support
+        self.utilities = tuple(make_utility(u, n_objectives=task.n_objectives) for u in utilities)
+        self.config = config
+        self.seed = seed
+        self.steps = steps
+        self.algorithm = algorithms.choose(algorithm, len(self.utilities))
+        self.metadata = dict(metadata or {})
+        self.n_time_features = time_feature_count(task, config)
+        dims = network_dims(task, support, len(self.utilities), config)
+        self.n_inputs = dims["n_in"]
+        if network is None:
+            network = DistributionNetwork(**dims, generator=torch.Generator().manual_seed(seed))
+        self.network = network
+        self.atoms = support.atoms_tensor(torch.float32)
+        self.gamma = torch.tensor(task.gamma, dtype=torch.float32)
+        # accrued returns enter the network on the scale of the grid
+        self.return_scale = torch.tensor(
+            [max(abs(lo), abs(hi), 1e-6) for lo, hi in zip(support.v_min, support.v_max)], dtype=torch.float32)
+
+    # ----------------------------------------------------------------- learners
+    @property
+    def n_learners(self) -> int:
+        return len(self.utilities)
+
+    @property
+    def learners(self) -> list[Learner]:
+        return [Learner(i, u) for i, u in enumerate(self.utilities)]
+
+    @property
+    def utility(self) -> Utility:
+        """The (first) learner's utility; single-policy agents have exactly one."""
+        return self.utilities[0]
+
+    def resolve(self, utility=None, learner: int | None = None) -> tuple[int, Utility, str]:
+        """Which learner answers for ``utility``, and how.
+
+        Returns ``(learner index, utility used to score actions, answered_by)``: a learner
+        trained for exactly this utility answers as ``"learner"``; otherwise the learner of
+        the same utility family nearest in parameters answers, its distributions
+        re-scored by the requested utility (``"nearest-learner"``), or, with no learner of
+        that family, learner 0's distributions are re-scalarised (``"rescalarised"``).
+        """
+        if learner is not None:
+            if not (0 <= learner < self.n_learners):
+                raise ValueError(f"learner: must be in 0..{self.n_learners - 1}, got {learner}")
+            u = self.utilities[learner] if utility is None else make_utility(utility, self.task.n_objectives)
+            return learner, u, "learner" if u == self.utilities[learner] else "rescalarised"
+        if utility is None:
+            return 0, self.utilities[0], "learner"
+        u = make_utility(utility, self.task.n_objectives)
+        for i, lu in enumerate(self.utilities):
+            if lu == u:
+                return i, u, "learner"
+        same = [i for i, lu in enumerate(self.utilities) if lu.name == u.name]
+        if same:
+            best = min(same, key=lambda i: _param_distance(self.utilities[i], u))
+            return best, u, "nearest-learner"
+        return 0, u, "rescalarised"
+
+    # ---------------------------------------------------------------- inference
+    def features(self, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray) -> torch.Tensor:
+        """Network input ``[B, n_features + d + n_time]``: observation encoding, accrued return, time.
+
+        Time enters as ``t / horizon``, or with ``time_features="onehot"`` one-hot over
+        ``0..horizon``, or with ``"thermometer"`` as ``[t >= 1, ..., t >= horizon]``:
+        ESR-optimal actions can switch sharply with t (a deadline), which a single scalar
+        input learns slowly from the few early visits of a state. One-hot keeps every time
+        apart; thermometer codes neighbouring times by inputs that differ in one place, so
+        what holds at the often-visited times carries over to the rare ones.
+        """
+        enc = torch.as_tensor(self.task.encode_batch(np.asarray(obs)), dtype=torch.float32)
+        acc = torch.as_tensor(np.asarray(accrued, dtype=np.float32)) / self.return_scale
+        t_np = np.asarray(t)
+        if self.config.time_features == "thermometer":
+            steps = torch.arange(1, self.task.horizon + 1)
+            tt = (torch.as_tensor(t_np)[:, None] >= steps[None, :]).to(torch.float32)
+        elif self.n_time_features == 1:
+            tt = torch.as_tensor(t_np.astype(np.float32))[:, None] / float(self.task.horizon)
+        else:
+            tt = torch.zeros(len(t_np), self.n_time_features)
+            tt[torch.arange(len(t_np)), torch.as_tensor(np.minimum(t_np, self.task.horizon), dtype=torch.long)] = 1.0
+        return torch.cat([enc, acc, tt], dim=1)
+
+    def probs(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:
+        """Distributions ``[M, B, A, K]`` (or ``[B, A, K]`` for one learner)."""
+        return torch.softmax(self.network(x, learner), dim=-1)
+
+    def legal(self, obs) -> torch.Tensor:
+        """``[B, A]`` bool: the task's legal actions at a batch of observations."""
+        return torch.as_tensor(self.task.legal_actions(np.asarray(obs)))
+
+    def scores(self, obs, accrued, t, utilities: Sequence[Utility] | None = None,
+               learner: int | None = None) -> torch.Tensor:
+        """Expected utility ``[M, B, A]`` of every learner's actions at a batch of decision points
+        (``-inf`` for illegal actions); with ``learner``, that learner's only, ``[B, A]``."""
+        obs = np.asarray(obs)
+        accrued_t = torch.as_tensor(np.asarray(accrued, dtype=np.float32))
+        t_t = torch.as_tensor(np.asarray(t))
+        with torch.no_grad():
+            p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy()), learner)
+            ret = translated_atoms(self.atoms, accrued_t, t_t, self.gamma)
+            if learner is None:
+                q = expected_utilities(p, ret, utilities or self.utilities)
+            else:
+                q = expected_utilities(p[None], ret, utilities or [self.utilities[learner]])[0]
+            return mask_illegal(q, self.legal(obs))
+
+    def return_distribution(self, obs, accrued=None, t: int = 0, utility=None, learner: int | None = None) -> ReturnDistribution:
+        """The learned distribution of every action at one decision point, scored by ``utility``."""
+        d = self.task.n_objectives
+        acc = np.zeros(d, dtype=np.float32) if accrued is None else np.asarray(accrued, dtype=np.float32).reshape(-1)
+        if acc.shape != (d,):
+            raise ValueError(f"accrued: needs {d} values (one per objective), got {acc.size}")
+        if not np.all(np.isfinite(acc)):
+            raise ValueError("accrued: values must be finite")
+        if isinstance(t, bool) or int(t) != t or t < 0:
+            raise ValueError(f"t: must be a whole number >= 0, got {t!r}")
+        t = int(t)
+        idx, u, how = self.resolve(utility, learner)
+        obs_b = np.asarray(obs)[None]
+        with torch.no_grad():
+            p = self.probs(self.features(obs_b, acc[None], np.array([t])), learner=idx)[0]       # [A, K]
+            ret = translated_atoms(self.atoms, torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma)
+            q = expected_utilities(p[None, None], ret, [u])[0, 0]                                  # [A]
+        probs = p.double().numpy()
+        expected = probs @ self.support.atoms                                                      # [A, d]
+        q_np = q.double().numpy()
+        legal = self.legal(obs_b)[0].numpy()
+        return ReturnDistribution(
+            probs=probs, atoms=self.support.atoms, expected_return=expected, expected_utility=q_np,
+            greedy_action=int(np.argmax(np.where(legal, q_np, -np.inf))), learner=idx,
+            learner_utility=self.utilities[idx], utility=u,
+            answered_by=how, accrued=acc.astype(np.float64), t=t, legal=legal, support=self.support,
+            objective_names=tuple(self.task.objective_names), action_names=tuple(self.task.action_names))
+
+    def act(self, obs, accrued=None, t: int = 0, greedy: bool = True, utility=None, learner: int | None = None,
+            rng: np.random.Generator | None = None) -> int:
+        """ESR-greedy (or softmax, temperature from the config) action for one decision point."""
+        dist = self.return_distribution(obs, accrued, t, utility=utility, learner=learner)
+        if greedy:
+            return dist.greedy_action
+        rng = rng or np.random.default_rng()
+        q = mask_illegal(torch.as_tensor(dist.expected_utility), torch.as_tensor(dist.legal))
+        pi = softmax_policy(q, self.config.temperature, 0.0).numpy()
+        return int(rng.choice(len(pi), p=pi / pi.sum()))
+
+    def describe(self) -> dict:
+        return {
+            "algorithm": self.algorithm,
+            "task": self.task.to_json(),
+            "objective_names": list(self.task.objective_names),
+            "action_names": list(self.task.action_names),
+            "learners": [lr.to_json() for lr in self.learners],
+            "support": self.support.to_json(),
+            "config": self.config.to_json(),
+            "steps": self.steps,
+            "seed": self.seed,
+        }
+
+
+def _param_distance(a: Utility, b: Utility) -> float:
+    """Euclidean distance between two utilities' numeric parameters (same family)."""
+    total = 0.0
+    for key in set(a.params) | set(b.params):
+        x, y = a.params.get(key), b.params.get(key)
+        xs = np.atleast_1d(np.asarray(x, dtype=float)) if _numeric(x) else None
+        ys = np.atleast_1d(np.asarray(y, dtype=float)) if _numeric(y) else None
+        if xs is None or ys is None or xs.shape != ys.shape:
+            if x != y:
+                total += 1e6  # a structural difference (e.g. another expression) is far
+            continue
+        total += float(np.sum((xs - ys) ** 2))
+    return math.sqrt(total)
+
+
+def _numeric(x) -> bool:
+    if x is None or isinstance(x, (str, bool)):
+        return False
+    try:
+        np.asarray(x, dtype=float)
+        return True
+    except (TypeError, ValueError):
+        return False
