@@ -56,6 +56,20 @@ export function pathFromSteps(layout, steps, actionNames) {
   return ids;
 }
 
+/** Optimal path ids from either trajectory shape of an optimum: [{state, action}] or {states, actions}. */
+export function optimumPath(layout, optimum, actionNames) {
+  const trajectory = optimum?.trajectory;
+  if (!trajectory) return [];
+  if (Array.isArray(trajectory)) return pathFromSteps(layout, trajectory, actionNames);
+  const states = (trajectory.states || []).map(stateKey);
+  const actions = trajectory.actions || [];
+  if (states.length && actions.length >= states.length) {
+    const next = successor(layout, states[states.length - 1], actions[states.length - 1], actionNames);
+    if (next !== null && next !== states[states.length - 1]) states.push(next);
+  }
+  return states;
+}
+
 export class EnvView {
   /** container: an element to draw into; onSelect(stateId) is called when a state is clicked. */
   constructor(container, { onSelect }) {

@@ -1,6 +1,8 @@
 // The view state <-> the URL query string (docs/dashboard-api.md, "Page URL state").
-// Pure functions: no DOM, no fetch. The utility travels as a compact spec ("dst-debt:debt=20,deadline=17")
-// because it is what a person can read and edit in a shared link; JSON ({"name", "params"}) is accepted too.
+// Pure functions (but writeViewToUrl): no fetch. The utility travels as a compact spec
+// ("dst-debt:debt=20,deadline=17") because it is what a person can read and edit in a shared link; JSON
+// ({"name", "params"}) is accepted too. The compact grammar lives in the backend only (mocdqn.utilities):
+// the page sends the text as it is, and writes back the spec the backend answers with (`utility_spec`).
 
 /** The view with nothing chosen yet. */
 export function emptyView() {
@@ -11,7 +13,7 @@ export function emptyView() {
     accrued: null, // null: the states endpoint's default for the state
     t: null,
     pair: [0, 1],
-    utility: null, // {name, params}; null: the agent's own utility
+    utility: null, // compact spec text or {name, params}, sent as it is; null: the agent's own utility
     action: null,
     compare: null, // {agent, learner}
     sweep: null, // {param, from, to, n, param2, from2, to2, n2}: the parameter sweep last run (param2 null: a line)
@@ -26,92 +28,23 @@ function formatNumber(x) {
   return Number.isInteger(x) ? String(x) : String(Number(x));
 }
 
-function formatValue(value) {
-  if (Array.isArray(value)) return value.map(formatNumber).join(",");
-  if (typeof value === "number") return formatNumber(value);
-  return String(value);
-}
-
-/** {name, params} -> compact spec, the inverse of mocdqn.utilities' parser for what the page produces. */
-export function toCompact(utility) {
-  if (!utility) return "";
-  const params = Object.entries(utility.params || {}).filter(([, v]) => v !== null && v !== undefined);
-  if (utility.name === "expr") {
-    const named = params.filter(([k]) => k !== "expr").map(([k, v]) => `${k}=${formatValue(v)}`);
-    const source = (utility.params || {}).expr ?? "";
-    return `expr:${source}` + (named.length ? `; ${named.join(", ")}` : "");
-  }
-  if (!params.length) return utility.name;
-  return `${utility.name}:` + params.map(([k, v]) => `${k}=${formatValue(v)}`).join(",");
-}
-
-function parseNumberOrText(text) {
-  const trimmed = text.trim();
-  const x = Number(trimmed);
-  return trimmed !== "" && Number.isFinite(x) ? x : trimmed;
-}
-
 /**
- * Compact spec -> {name, params}. "w=0.5,0.5,ideal=10,10": a token without "=" continues the previous
- * key's vector. A key with one value is a scalar; normaliseUtility() makes vector parameters lists.
+ * The link's utility as it is: a compact spec ("dst-debt:debt=20,deadline=17") stays the text it is (the
+ * backend parses it; the page never does), JSON ({"name", "params"}) becomes that object; malformed JSON
+ * is dropped.
  */
-export function parseCompact(spec) {
-  const text = String(spec).trim();
-  const colon = text.indexOf(":");
-  if (colon < 0) return { name: text, params: {} };
-  const name = text.slice(0, colon).trim();
-  const rest = text.slice(colon + 1);
-  const params = {};
-  if (name === "expr") {
-    const semi = rest.indexOf(";");
-    params.expr = (semi < 0 ? rest : rest.slice(0, semi)).trim();
-    if (semi >= 0) {
-      for (const part of rest.slice(semi + 1).split(/[;,]/)) {
-        const eq = part.indexOf("=");
-        if (eq > 0) params[part.slice(0, eq).trim()] = parseNumberOrText(part.slice(eq + 1));
-      }
-    }
-    return { name, params };
-  }
-  let key = null;
-  for (const token of rest.split(",")) {
-    const eq = token.indexOf("=");
-    if (eq > 0) {
-      key = token.slice(0, eq).trim();
-      params[key] = [parseNumberOrText(token.slice(eq + 1))];
-    } else if (key !== null && token.trim() !== "") {
-      params[key].push(parseNumberOrText(token));
-    }
-  }
-  for (const [k, v] of Object.entries(params)) params[k] = v.length === 1 ? v[0] : v;
-  return { name, params };
-}
-
-/** Make vector parameters (per the schema rows) lists of length d, scalars numbers. */
-export function normaliseUtility(utility, schemaRows, d) {
-  const params = { ...(utility.params || {}) };
-  for (const row of schemaRows || []) {
-    const value = params[row.name];
-    if (row.kind === "vector" && value !== undefined && value !== null && !Array.isArray(value)) {
-      params[row.name] = Array.from({ length: d }, () => Number(value));
-    }
-  }
-  return { name: utility.name, params };
-}
-
 function parseUtility(text) {
   if (!text) return null;
   const trimmed = text.trim();
-  if (trimmed.startsWith("{")) {
-    try {
-      const parsed = JSON.parse(trimmed);
-      if (parsed && typeof parsed.name === "string") return { name: parsed.name, params: parsed.params || {} };
-    } catch {
-      return null;
-    }
-    return null;
+  if (!trimmed) return null;
+  if (!trimmed.startsWith("{")) return trimmed;
+  try {
+    const parsed = JSON.parse(trimmed);
+    if (parsed && typeof parsed.name === "string") return { name: parsed.name, params: parsed.params || {} };
+  } catch {
+    // dropped below
   }
-  return parseCompact(trimmed);
+  return null;
 }
 
 function parseNumberList(text) {
@@ -185,7 +118,7 @@ export function queryFromView(view) {
   if (view.accrued) q.set("accrued", view.accrued.map(formatNumber).join(","));
   if (view.t !== null && view.t !== undefined) q.set("t", String(view.t));
   if (view.pair) q.set("pair", view.pair.join(","));
-  if (view.utility) q.set("utility", toCompact(view.utility));
+  if (view.utility) q.set("utility", typeof view.utility === "string" ? view.utility : JSON.stringify(view.utility));
   if (view.action !== null && view.action !== undefined) q.set("action", String(view.action));
   if (view.compare && view.compare.agent) {
     const learner = view.compare.learner === null || view.compare.learner === undefined ? "" : view.compare.learner;
@@ -207,4 +140,15 @@ export function writeViewToUrl(view, win = window) {
   const query = queryFromView(view);
   const url = `${win.location.pathname}${query ? "?" + query : ""}`;
   if (url !== `${win.location.pathname}${win.location.search}`) win.history.replaceState(null, "", url);
+}
+
+/** The store keys that make up the view in the address bar (utilitySpec stands for the utility). */
+export const VIEW_KEYS = ["agent", "learner", "state", "accrued", "t", "pair", "utilitySpec", "action", "compare", "sweep", "policy",
+  "contours", "truth"];
+
+/** Keep the address bar in step with the store's view (the utility as its compact spec). */
+export function syncUrl(store, win = window) {
+  store.subscribe(VIEW_KEYS, (s) => {
+    writeViewToUrl({ ...s, utility: s.utilitySpec }, win);
+  });
 }

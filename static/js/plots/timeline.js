@@ -1,0 +1,45 @@
+// The training timeline: E[u] per action through the snapshots, and a snapshot as a distribution. Pure.
+import { ACTION_COLOURS, baseLayout } from "./common.js";
+
+/** Expected utility per action through the training snapshots, with the shown snapshot marked. */
+export function timelineFigure(timeline, actionNames, current) {
+  const data = actionNames.map((name, a) => ({
+    type: "scatter",
+    mode: "lines+markers",
+    name,
+    x: timeline.snapshots.map((s) => s.steps),
+    y: timeline.snapshots.map((s) => s.actions[a]?.expected_utility ?? null),
+    line: { color: ACTION_COLOURS[a % ACTION_COLOURS.length] },
+    marker: { size: 4 },
+  }));
+  const steps = timeline.snapshots[current]?.steps;
+  const layout = baseLayout({
+    title: { text: "E[u] per action through training", x: 0.02, font: { size: 14 } },
+    xaxis: { title: { text: "environment steps" } },
+    yaxis: { title: { text: "E[u]" } },
+    shapes: steps === undefined ? [] : [{ type: "line", x0: steps, x1: steps, yref: "paper", y0: 0, y1: 1, line: { color: "#d62728", dash: "dash" } }],
+    height: 260,
+    legend: { orientation: "h", y: -0.3 },
+  });
+  return { data, layout };
+}
+
+/**
+ * A timeline snapshot rendered through the same heatmap builders: a distribution-shaped object whose
+ * actions carry the snapshot's joints (marginals are not part of a snapshot).
+ */
+export function distributionFromSnapshot(dist, timeline, index) {
+  const snapshot = timeline.snapshots[index];
+  return {
+    ...dist,
+    pair: timeline.pair,
+    axes: timeline.axes,
+    greedy_action: snapshot.greedy_action,
+    actions: dist.actions.map((action, a) => ({
+      ...action,
+      joint: snapshot.actions[a].joint,
+      expected_return: snapshot.actions[a].expected_return,
+      expected_utility: snapshot.actions[a].expected_utility,
+    })),
+  };
+}

@@ -1,0 +1,34 @@
+// "Training timeline" (#timeline-card): a snapshot's heatmaps and E[u] per action through training, with
+// a slider to scrub the snapshots (GET /timeline).
+import { stateKey } from "../envview.js";
+import { compositeFigure, distributionFromSnapshot, massBox, timelineFigure } from "../plots/index.js";
+import { $, drawn, react } from "./dom.js";
+
+export function mountTimeline(store, actions) {
+  const card = $("timeline-card");
+  const slider = $("timeline-slider");
+
+  store.subscribe(["timeline", "timelineIndex"], ({ timeline, timelineIndex, agentInfo }, changed, rev) => {
+    card.hidden = !timeline;
+    if (!timeline || !agentInfo) return drawn(card, rev);
+    if (changed.has("timeline")) slider.max = String(timeline.snapshots.length - 1);
+    slider.value = String(timelineIndex);
+    const index = Math.min(Math.max(0, timelineIndex), timeline.snapshots.length - 1);
+    const snapshot = timeline.snapshots[index];
+    const base = {
+      objective_names: agentInfo.objectives,
+      action_names: agentInfo.action_names,
+      support: agentInfo.support,
+      actions: agentInfo.action_names.map((name, a) => ({ action: a, name, legal: true })),
+    };
+    const dist = distributionFromSnapshot(base, timeline, index);
+    $("timeline-label").textContent = `snapshot ${index + 1} of ${timeline.snapshots.length}: ${snapshot.steps} steps · ` +
+      `state ${stateKey(timeline.state)}, t = ${timeline.t}`;
+    return drawn(card, rev, [
+      react("timeline-heatmaps", compositeFigure(dist, { box: massBox(dist.actions), title: `after ${snapshot.steps} steps` })),
+      react("timeline-plot", timelineFigure(timeline, agentInfo.action_names, index)),
+    ]);
+  });
+
+  slider.addEventListener("input", () => actions.setTimelineIndex(Number(slider.value)));
+}
