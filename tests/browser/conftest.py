@@ -44,7 +44,7 @@ except ImportError:  # the dev extra installs it; without it the browser tests s
     playwright_sync = None
 
 
-def _get_json(url: str, data: dict | None = None, timeout: float = 30.0):
+def _get_json(url: str, data: dict | None = None, timeout: float = 180.0):
     body = None if data is None else json.dumps(data).encode()
     request = urllib.request.Request(url, data=body, headers={"Content-Type": "application/json"},
                                      method="GET" if data is None else "POST")
@@ -145,7 +145,9 @@ def browser_context(browser):
 def page(browser_context):
     page = browser_context.new_page()
     page.console_log = ConsoleLog(page)
-    page.set_default_timeout(20_000)
+    # Generous: every wait is on one of the page's own ready signals (see test_dashboard.py), never on time,
+    # and on a 2-core machine kept busy by a training run the same drawing can take several times as long.
+    page.set_default_timeout(90_000)
     yield page
     page.close()
 

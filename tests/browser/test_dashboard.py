@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import struct
+import urllib.error
 import urllib.parse
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -19,7 +20,13 @@ import pytest
 
 from tests.browser.conftest import ConsoleLog
 
-pytestmark = pytest.mark.timeout(120)
+# A whole test's limit, not a wait: on a loaded 2-core machine the page's computations (distributions,
+# sweeps, the oracle) can take 3-4 times as long as on an idle one. Each wait below is on one of the page's
+# own ready signals (document.body.dataset.ready, a panel's data-rendered / data-pending), never on time.
+pytestmark = pytest.mark.timeout(900)
+
+#: A wait on a real computation behind the page (the API answering, plotly drawing many traces).
+COMPUTE_MS = 180_000
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "screenshot.png"
@@ -33,14 +40,37 @@ def ready_token(page) -> str | None:
 
 
 def wait_update(page, before: str | None) -> str:
-    """Wait until the page has drawn a distribution newer than `before`; fail on a shown API error."""
+    """Wait until every panel has drawn a distribution newer than `before` (the page's own signal,
+    document.body.dataset.ready: the request sequence drawn); fail on a shown API error."""
     page.wait_for_function(
         "before => document.body.dataset.ready !== undefined && document.body.dataset.ready !== before",
-        arg=before,
+        arg=before, timeout=COMPUTE_MS,
     )
     token = ready_token(page)
     assert token != "error", page.inner_text("#messages")
     return token
+
+
+def rendered(page, selector: str) -> str | None:
+    """A panel's ready signal: the store revision its latest finished drawing shows."""
+    return page.get_attribute(selector, "data-rendered")
+
+
+def wait_rendered(page, selector: str, before: str | None) -> str:
+    """Wait until the panel at `selector` has finished a drawing newer than `before` (and none is pending)."""
+    page.wait_for_function(
+        """([selector, before]) => {
+            const el = document.querySelector(selector);
+            return el && el.dataset.rendered !== undefined && el.dataset.rendered !== before && el.dataset.pending === undefined;
+        }""",
+        arg=[selector, before], timeout=COMPUTE_MS,
+    )
+    return rendered(page, selector)
+
+
+def wait_settled(page) -> None:
+    """Wait until no panel is drawing (no data-pending anywhere): before a screenshot, say."""
+    page.wait_for_function("() => document.querySelector('[data-pending]') === null", timeout=COMPUTE_MS)
 
 
 def open_dashboard(page, server, query: str = "") -> str:
@@ -73,6 +103,18 @@ def api_distribution(server, view: dict) -> dict:
         "objectives": [int(x) for x in view["pair"].split(",")],
     }
     return server.api(f"/api/agents/{view['agent']}/distribution", body)
+
+
+def wait_sweep(page, points: int) -> None:
+    """Wait until the sweep plot has drawn an answer of `points` points (a real computation: one
+    distribution and one exact optimum per point)."""
+    page.wait_for_function(
+        """(points) => {
+            const plot = document.getElementById('sweep-plot');
+            return plot.dataset.points === String(points) && plot.dataset.pending === undefined;
+        }""",
+        arg=points, timeout=COMPUTE_MS,
+    )
 
 
 def assert_no_console_errors(page):
@@ -165,9 +207,12 @@ def test_utility_contours_are_the_apis_utility_map_and_follow_an_edit(page, live
     custom = page.evaluate("() => document.querySelector('#heatmaps .heatmap-plot').data[0].customdata")
     assert custom == edited["utility_map"]["grid"]
 
+    before = rendered(page, "#heatmaps")
     page.uncheck("#utility-contours")
+    before = wait_rendered(page, "#heatmaps", before)
     assert contours() == [[] for _ in edited["actions"]] and "contours=0" in page.url
     page.check("#utility-contours")
+    wait_rendered(page, "#heatmaps", before)
     assert contours()[0] == [edited["utility_map"]["grid"]]
     assert_no_console_errors(page)
 
@@ -180,7 +225,9 @@ def test_true_distribution_is_drawn_on_each_heatmap_as_the_api_gives_it(page, li
         pytest.skip("the shipped toy-product agent is not in agents/")
     open_dashboard(page, live_server, "?agent=toy-product&state=0")
     api = api_distribution(live_server, shown_view(page))
+    before = rendered(page, "#heatmaps")
     page.check("#truth")
+    before = wait_rendered(page, "#heatmaps", before)
 
     def drawn():
         return page.evaluate("""() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map((p) => ({
@@ -196,9 +243,11 @@ def test_true_distribution_is_drawn_on_each_heatmap_as_the_api_gives_it(page, li
         assert shown_tv == pytest.approx(true["tv"], rel=5e-3, abs=1e-12)
     assert "truth=1" in page.url
     page.reload()                                   # part of the link
-    page.wait_for_function("() => document.body.dataset.ready && document.body.dataset.ready !== 'error'")
+    wait_update(page, None)
     assert page.is_checked("#truth") and all(shown["truth"] for shown in drawn())
+    before = rendered(page, "#heatmaps")
     page.uncheck("#truth")
+    wait_rendered(page, "#heatmaps", before)
     assert all(not shown["truth"] and "total variation" not in shown["title"] for shown in drawn())
     assert "truth=1" not in page.url
     assert_no_console_errors(page)
@@ -208,11 +257,11 @@ def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(pag
     """The policy map: one mark per listed state, green where POST /policy calls the greedy action
     optimal, red where not; an edited deadline asks again; it is part of the link."""
     token = open_dashboard(page, live_server)
-    with page.expect_response(lambda r: r.url.endswith("/policy")) as response:
+    with page.expect_response(lambda r: r.url.endswith("/policy"), timeout=COMPUTE_MS) as response:
         page.check("#policy-map")
     api = response.value.json()
     assert response.value.request.post_data_json["utility"] == api_distribution(live_server, shown_view(page))["utility"]
-    page.wait_for_selector("#policy-summary[data-optimal]")
+    page.wait_for_selector("#policy-summary[data-optimal]", timeout=COMPUTE_MS)
 
     def marks():
         return page.evaluate("""() => Object.fromEntries([...document.querySelectorAll('#env-view .policy [data-state]')]
@@ -224,12 +273,13 @@ def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(pag
     assert f"at {summary['worst_critic_state']}." in page.inner_text("#policy-summary")
     assert "policy=1" in page.url
 
-    with page.expect_response(lambda r: r.url.endswith("/policy")) as response:
+    with page.expect_response(lambda r: r.url.endswith("/policy"), timeout=COMPUTE_MS) as response:
         page.locator('#utility-form input.param-number[data-param="deadline"]').fill("16")
         token = wait_update(page, token)
     edited = response.value.json()
     assert "deadline=16" in edited["utility_spec"]
-    page.wait_for_function(f"() => document.getElementById('policy-summary').dataset.optimal === '{edited['summary']['optimal']}'")
+    page.wait_for_function(f"() => document.getElementById('policy-summary').dataset.optimal === '{edited['summary']['optimal']}'",
+                           timeout=COMPUTE_MS)
     assert marks() == {row["id"]: row["optimal"] for row in edited["states"]}
 
     with page.expect_download() as download:
@@ -257,9 +307,11 @@ def test_policy_map_marks_each_state_as_the_api_says_and_follows_the_utility(pag
     assert png.startswith(PNG_SIGNATURE) and png_size(png)[0] > 300
 
     page.reload()
-    page.wait_for_selector("#policy-summary[data-optimal]")
+    page.wait_for_selector("#policy-summary[data-optimal]", timeout=COMPUTE_MS)
     assert page.is_checked("#policy-map") and marks() == {row["id"]: row["optimal"] for row in edited["states"]}
+    before = rendered(page, "#env-view")
     page.uncheck("#policy-map")
+    wait_rendered(page, "#env-view", before)
     assert marks() == {} and "policy=1" not in page.url
     assert_no_console_errors(page)
 
@@ -298,7 +350,7 @@ def test_deadline_edit_updates_greedy_action_and_path_as_the_api_says(page, live
     assert page.locator("#env-view polyline.path-greedy, #env-view circle.path-greedy").count() == 1
     assert page.locator("#env-view polyline.path-optimum, #env-view circle.path-optimum").count() == 1
 
-    page.wait_for_timeout(300)  # let plotly finish its transitions before the picture
+    wait_settled(page)  # every panel has finished drawing before the picture
     page.screenshot(path=str(artifacts_dir / "dashboard.png"), full_page=False)
     if os.environ.get("MOCDQN_UPDATE_SCREENSHOT"):
         shutil.copyfile(artifacts_dir / "dashboard.png", DOCS_SCREENSHOT)
@@ -359,13 +411,22 @@ def test_viser_view_renders_in_an_iframe_and_follows_the_action(page, live_serve
     open_dashboard(page, live_server)
     assert page.evaluate("document.body.dataset.webgl") == "true", "headless Chromium should have WebGL (SwiftShader)"
     assert page.get_attribute("#viser-frame", "src") is None, "viser loads only when scrolled to"
+    # the scene of the view opened is drawn first (POST /view3d; the panel's signal: data-rendered)
+    page.wait_for_selector("#view3d[data-rendered]", state="attached", timeout=COMPUTE_MS)
     page.locator("#view3d").scroll_into_view_if_needed()
+    page.wait_for_selector("#viser-frame[data-loaded]", state="attached", timeout=COMPUTE_MS)
     frame = page.frame_locator("#viser-frame")
-    frame.locator("canvas").first.wait_for(state="attached", timeout=30_000)
-    with page.expect_response(lambda r: r.url.endswith("/api/view3d") and r.request.method == "POST") as response:
+    frame.locator("canvas").first.wait_for(state="attached", timeout=COMPUTE_MS)
+    before = rendered(page, "#view3d")
+    with page.expect_response(lambda r: r.url.endswith("/api/view3d") and r.request.method == "POST"
+                              and (r.request.post_data_json or {}).get("action") == 1, timeout=COMPUTE_MS) as response:
         page.locator('#actions-table tbody tr[data-action="1"]').click()
     assert response.value.ok and response.value.json()["ok"] is True
-    assert response.value.request.post_data_json["action"] == 1
+    body = response.value.request.post_data_json
+    assert body["action"] == 1 and body["agent"] == live_server.dst_agent
+    assert body["state"] == [int(x) for x in shown_view(page)["state"].split(",")]
+    wait_rendered(page, "#view3d", before)
+    assert page.get_attribute("#view3d", "data-action") == "1"
     assert shown_view(page)["action"] == "1"
     assert_no_console_errors(page)
 
@@ -415,10 +476,12 @@ def test_timeline_slider_scrubs_snapshots(page, live_server):
         pytest.skip(f"{info['id']} has no timeline.safetensors")
     open_dashboard(page, live_server)
     timeline = live_server.api(f"/api/agents/{info['id']}/timeline?objectives=0,1&learner=0")
-    page.wait_for_selector("#timeline-card:not([hidden]) #timeline-heatmaps .heatmaplayer image")
+    page.wait_for_selector("#timeline-card:not([hidden]) #timeline-heatmaps .heatmaplayer image", timeout=COMPUTE_MS)
     slider = page.locator("#timeline-slider")
     assert slider.get_attribute("max") == str(len(timeline["snapshots"]) - 1)
+    before = wait_rendered(page, "#timeline-card", None)
     slider.fill("0")
+    wait_rendered(page, "#timeline-card", before)
     assert f"{timeline['snapshots'][0]['steps']} steps" in page.inner_text("#timeline-label")
     assert page.locator("#timeline-heatmaps .heatmaplayer image").count() == info["n_actions"]
     assert_no_console_errors(page)
@@ -430,7 +493,7 @@ def test_api_errors_are_shown_with_their_detail(page, live_server):
     with page.expect_response(lambda r: r.url.endswith("/api/agents/load")) as response:
         page.click("#load-form button[type=submit]")
     detail = response.value.json()["detail"]
-    page.wait_for_selector("#messages .message.error")
+    page.wait_for_selector("#messages .message.error", timeout=COMPUTE_MS)
     assert detail in page.inner_text("#messages")
     # The failed request is logged by Chromium itself ("Failed to load resource"); nothing else may be.
     assert [e for e in page.console_log.errors if "Failed to load resource" not in e] == []
@@ -445,11 +508,11 @@ def test_training_run_streams_progress_and_cancels(page, live_server):
         page.click("#train-start")
     assert response.value.status == 202
     run_id = response.value.json()["id"]
-    page.wait_for_selector("#curve-card:not([hidden]) #curve-plot .main-svg")
-    page.wait_for_function("document.querySelector('#run-status').textContent.includes('running')")
+    page.wait_for_selector("#curve-card:not([hidden]) #curve-plot .main-svg", timeout=COMPUTE_MS)
+    page.wait_for_function("document.querySelector('#run-status').textContent.includes('running')", timeout=COMPUTE_MS)
     assert page.is_enabled("#train-cancel")
     page.click("#train-cancel")
-    page.wait_for_function("document.querySelector('#run-status').textContent.includes('cancelled')", timeout=30_000)
+    page.wait_for_function("document.querySelector('#run-status').textContent.includes('cancelled')", timeout=COMPUTE_MS)
     assert live_server.api(f"/api/runs/{run_id}")["status"] == "cancelled"
     assert page.is_enabled("#train-start")
     assert_no_console_errors(page)
@@ -473,15 +536,17 @@ def test_expression_utility_rescalarises_and_matches_the_api(page, live_server):
 
 
 def test_view_state_codec_round_trips(page, live_server):
-    """state.js in the page itself: every utility form the page writes reads back identically."""
+    """url.js in the page itself: every view the page writes reads back identically. The utility travels
+    as the text it is (the page never parses a compact spec: the backend does); JSON reads back as JSON."""
     page.goto(f"{live_server.url}/static/index.html")
     result = page.evaluate("""async () => {
-        const s = await import('/static/js/state.js');
+        const s = await import('/static/js/url.js');
         const utilities = [
-            {name: 'dst-debt', params: {debt: 20, deadline: 17.5, fee: 1, penalty: -100}},
-            {name: 'ideal-distance', params: {w: [0.25, 0.75], ideal: [10, 12.5]}},
-            {name: 'product', params: {}},
-            {name: 'expr', params: {expr: 'min(r0, 2*r1) - c', c: 1}},
+            'dst-debt:debt=20,deadline=17.5,fee=1,penalty=-100',
+            'ideal-distance:w=0.25,0.75,ideal=10,12.5',
+            'product',
+            'expr:min(r0, 2*r1) - c; c=1',
+            {name: 'dst-debt', params: {debt: 20, deadline: 17.5}},
         ];
         const sweeps = [
             null,
@@ -493,18 +558,24 @@ def test_view_state_codec_round_trips(page, live_server):
             const view = {...s.emptyView(), agent: 'a', learner: 3, state: '2,1', accrued: [8.2, -2], t: 3,
                           pair: [0, 1], utility, action: 1, compare: {agent: 'b', learner: null}, sweep: sweeps[i % 3],
                           policy: i % 2 === 1, contours: i !== 2, truth: i === 3};
-            out.push([view, s.viewFromQuery(s.queryFromView(view))]);
+            out.push([view, s.viewFromQuery(s.queryFromView(view)), s.queryFromView(view)]);
         });
         // malformed sweeps are dropped, not thrown: too many values, not a number, a second axis repeating the first
         const dropped = ['sweep=deadline:1:2:102', 'sweep=deadline:1:x:5', 'sweep=1bad:1:2:5', 'sweep=deadline:1:2']
             .map((q) => s.viewFromQuery(q).sweep);
         const repeated = s.viewFromQuery('sweep=debt:1:2:5&sweep2=debt:3:4:5').sweep;
-        return {out, dropped, repeated};
+        // a link made before: the compact spec kept verbatim, JSON parsed, malformed JSON dropped
+        const linked = ['utility=dst-debt%3Adebt%3D20%2Cdeadline%3D17', 'utility=%7B%22name%22%3A%22product%22%7D', 'utility=%7Bnope']
+            .map((q) => s.viewFromQuery(q).utility);
+        return {out, dropped, repeated, linked, parser: 'parseCompact' in s || 'toCompact' in s};
     }""")
-    for written, read in result["out"]:
-        assert read == written
+    for written, read, query in result["out"]:
+        assert read == written, query
+    assert "utility=dst-debt%3Adebt%3D20%2Cdeadline%3D17.5%2Cfee%3D1%2Cpenalty%3D-100" in result["out"][0][2]
     assert result["dropped"] == [None, None, None, None]
     assert result["repeated"] == {"param": "debt", "from": 1, "to": 2, "n": 5, "param2": None, "from2": None, "to2": None, "n2": None}
+    assert result["linked"] == ["dst-debt:debt=20,deadline=17", {"name": "product", "params": {}}, None]
+    assert result["parser"] is False, "the compact grammar lives in the backend only"
 
 
 def test_toy_graph_greys_the_illegal_action(page, live_server):
@@ -528,10 +599,10 @@ def test_toy_graph_greys_the_illegal_action(page, live_server):
 
 
 def test_plot_builders_on_a_worked_example(page, live_server):
-    """plots.js is pure: a 2-action, 3 x 4 example checked against Figure 2's conventions."""
+    """plots/ is pure: a 2-action, 3 x 4 example checked against Figure 2's conventions."""
     page.goto(f"{live_server.url}/static/index.html")
     out = page.evaluate("""async () => {
-        const p = await import('/static/js/plots.js');
+        const p = await import('/static/js/plots/index.js');
         const zeros = () => [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]];
         const a0 = zeros(); a0[2][1] = 1;                 // all mass at (y = 20, x = 1)
         const a1 = zeros(); a1[0][3] = 0.5; a1[1][0] = 0.5;
@@ -644,7 +715,7 @@ def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_serve
     page.fill("#sweep-to", "22")
     page.fill("#sweep-n", "11")
     page.click("#sweep-run")
-    page.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '11'")
+    wait_sweep(page, 11)
 
     values = [float(v) for v in range(12, 23)]
     api = live_server.api(f"/api/agents/{live_server.dst_agent}/sweep", {
@@ -659,7 +730,7 @@ def test_parameter_sweep_plots_what_the_api_says_and_exports_it(page, live_serve
     assert by_name["misses the optimum"]["x"] == missed
     hits = sum(bool(p["attains"]) for p in api["points"])
     assert f"attains the exact optimum at {hits} of 11 values of deadline" in page.inner_text("#sweep-summary")
-    page.wait_for_timeout(300)
+    wait_settled(page)
     page.locator("#sweep-card").screenshot(path=str(artifacts_dir / "sweep.png"))
 
     with page.expect_download() as download:
@@ -692,7 +763,7 @@ def test_sweep_travels_in_the_link_and_runs_again(page, live_server):
                          ("sweep-from2", "20"), ("sweep-to2", "22"), ("sweep-n2", "3")):
         page.fill(f"#{field}", value)
     page.click("#sweep-run")
-    page.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '15'")
+    wait_sweep(page, 15)
     query = urllib.parse.parse_qs(urllib.parse.urlparse(page.url).query)
     assert query["sweep"] == ["deadline:14:18:5"] and query["sweep2"] == ["debt:20:22:3"]
     heat = "() => document.getElementById('sweep-plot').data.map(d => ({name: d.name, x: d.x, y: d.y, z: d.z}))"
@@ -702,7 +773,7 @@ def test_sweep_travels_in_the_link_and_runs_again(page, live_server):
     other = page.context.new_page()
     other.console_log = ConsoleLog(other)
     other.goto(url)
-    other.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '15'")
+    wait_sweep(other, 15)
     assert other.evaluate(heat) == traces
     assert other.inner_text("#sweep-summary") == summary
     assert [other.input_value(f"#{f}") for f in ("sweep-param", "sweep-from", "sweep-to", "sweep-n")] == ["deadline", "14", "18", "5"]
@@ -711,7 +782,7 @@ def test_sweep_travels_in_the_link_and_runs_again(page, live_server):
     assert_no_console_errors(other)
 
     other.goto(url.replace("sweep=deadline", "sweep=nosuch"))
-    other.wait_for_selector("#messages .message.error")
+    other.wait_for_selector("#messages .message.error", timeout=COMPUTE_MS)
     message = other.inner_text("#messages")
     assert "sweep nosuch from the link" in message and "deadline" in message
     assert "sweep=" not in other.url
@@ -733,7 +804,7 @@ def test_parameter_map_over_debt_and_deadline_is_the_api_grid(page, live_server,
     page.fill("#sweep-to2", "23")
     page.fill("#sweep-n2", "4")
     page.click("#sweep-run")
-    page.wait_for_function("() => document.getElementById('sweep-plot').dataset.points === '28'")
+    wait_sweep(page, 28)
 
     values, values2 = [float(v) for v in range(14, 21)], [20.0, 21.0, 22.0, 23.0]
     api = live_server.api(f"/api/agents/{live_server.dst_agent}/sweep", {
@@ -756,6 +827,70 @@ def test_parameter_map_over_debt_and_deadline_is_the_api_grid(page, live_server,
         page.click("#sweep-csv")
     rows = Path(download.value.path()).read_text().splitlines()
     assert rows[0].startswith("value,value2,utility") and len(rows) == 29
-    page.wait_for_timeout(300)
+    wait_settled(page)
     page.locator("#sweep-card").screenshot(path=str(artifacts_dir / "sweep-map.png"))
     assert_no_console_errors(page)
+
+
+def test_a_change_redraws_only_the_panels_that_depend_on_it(page, live_server):
+    """The store calls a panel only when a key it depends on changed: toggling the contours redraws the
+    heatmaps (with the same numbers), not the decision, marginals, composite or environment; choosing an
+    action marks it without redrawing any plot."""
+    token = open_dashboard(page, live_server)
+    others = [".summary-card", "#marginals-plot", "#composite-plot", "#env-view"]
+    before = {sel: rendered(page, sel) for sel in others}
+    assert all(before.values()), before
+    heat = rendered(page, "#heatmaps")
+    page.uncheck("#utility-contours")
+    heat = wait_rendered(page, "#heatmaps", heat)
+    assert {sel: rendered(page, sel) for sel in others} == before
+    assert ready_token(page) == token, "no new request for a drawing option"
+    api = api_distribution(live_server, shown_view(page))
+    z = page.evaluate("() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map((p) => p.data[0].z)")
+    assert z == [a["joint"] for a in api["actions"]]
+
+    page.locator('#heatmaps .heatmap-card[data-action="1"]').click()
+    page.wait_for_selector('#actions-table tbody tr[data-action="1"].chosen')
+    assert "chosen" in page.get_attribute('#heatmaps .heatmap-card[data-action="1"]', "class")
+    assert rendered(page, "#heatmaps") == heat and {sel: rendered(page, sel) for sel in others} == before
+    assert shown_view(page)["action"] == "1"
+    assert_no_console_errors(page)
+
+
+def test_a_typed_spec_is_parsed_by_the_backend_and_a_refused_one_keeps_the_view(page, live_server):
+    """The page sends a typed compact spec as it is: the sliders then show the parameters the API parsed,
+    the link carries the text; a spec the API refuses is named with the API's own detail and the view
+    (and its link) stay as they were."""
+    token = open_dashboard(page, live_server)
+    page.fill("#utility-spec", "dst-debt: debt=20, deadline=17")
+    page.press("#utility-spec", "Enter")
+    token = wait_update(page, token)
+    view = shown_view(page)
+    assert view["utility"] == "dst-debt: debt=20, deadline=17"
+    api = api_distribution(live_server, view)
+    assert api["utility"]["params"]["deadline"] == 17
+    deadline = page.locator('#utility-form input.param-number[data-param="deadline"]')
+    assert float(deadline.input_value()) == 17
+    assert float(page.locator('#utility-form input.param-number[data-param="fee"]').input_value()) == api["utility"]["params"]["fee"]
+    assert page.get_attribute("#greedy-action", "data-action") == str(api["greedy_action"])
+    assert float(page.get_attribute("#optimum", "data-value")) == pytest.approx(api["optimum"]["value"])
+
+    bad = "dst-debt:debt=20,deadline=seventeen"
+    try:
+        live_server.api(f"/api/agents/{live_server.dst_agent}/distribution",
+                        {"state": [int(x) for x in view["state"].split(",")], "utility": bad})
+        pytest.fail("the API accepted a deadline that is not a number")
+    except urllib.error.HTTPError as error:
+        detail = json.loads(error.read())["detail"]
+    url = page.url
+    page.fill("#utility-spec", bad)
+    page.press("#utility-spec", "Enter")
+    page.wait_for_selector('#messages .message.error[data-key="utility"]', timeout=COMPUTE_MS)
+    assert detail in page.inner_text("#messages")
+    assert page.url == url and float(deadline.input_value()) == 17
+    assert page.input_value("#utility-spec") == bad, "the refused text stays there to be corrected"
+    # an edit from there goes on from the view kept
+    deadline.fill("16")
+    wait_update(page, ready_token(page))
+    assert "deadline=16" in shown_view(page)["utility"]
+    assert [e for e in page.console_log.errors if "Failed to load resource" not in e] == []
