@@ -894,3 +894,30 @@ def test_a_typed_spec_is_parsed_by_the_backend_and_a_refused_one_keeps_the_view(
     wait_update(page, ready_token(page))
     assert "deadline=16" in shown_view(page)["utility"]
     assert [e for e in page.console_log.errors if "Failed to load resource" not in e] == []
+
+
+def test_a_new_pair_redraws_the_heatmaps_not_the_decision(page, live_server):
+    """Another pair of objectives is a new request whose decision (E[u], greedy action, paths, marginals)
+    is the same: the heatmaps are redrawn with the API's joints of the new pair, the decision, marginals
+    and environment are not redrawn."""
+    agents = {a["id"]: a for a in live_server.api("/api/agents")}
+    if "fruit-tree-3-product" not in agents:
+        pytest.skip("the shipped fruit-tree-3-product agent is not in agents/")
+    info = agents["fruit-tree-3-product"]
+    token = open_dashboard(page, live_server, "?agent=fruit-tree-3-product")
+    others = [".summary-card", "#marginals-plot", "#env-view"]
+    before = {sel: rendered(page, sel) for sel in others}
+    heat = rendered(page, "#heatmaps")
+    page.select_option("#pair-j", "2")
+    wait_update(page, token)
+    view = shown_view(page)
+    assert view["pair"] == "0,2"
+    assert rendered(page, "#heatmaps") != heat
+    assert {sel: rendered(page, sel) for sel in others} == before
+    api = api_distribution(live_server, view)
+    card = page.locator("#heatmaps .heatmap-card").first
+    assert card.locator(".xtitle").text_content() == f"return on {info['objectives'][2]}"
+    z = page.evaluate("() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map((p) => p.data[0].z)")
+    assert z == [a["joint"] for a in api["actions"]]
+    assert page.get_attribute("#greedy-action", "data-action") == str(api["greedy_action"])
+    assert_no_console_errors(page)
