@@ -37,26 +37,10 @@ class Learner(Protocol):
 
 
 # ---------------------------------------------------------------------------------------- validation
-def check_range(owner: str, name: str, value: Any, lo: float, hi: float, lo_open: bool = False) -> None:
-    """Raise ValueError naming ``owner.name`` and the allowed range unless ``lo <(=) value <= hi``."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        bracket = "(" if lo_open else "["
-        raise ValueError(f"{owner}.{name}: must be in {bracket}{lo}, {hi}], got {value!r}")
-
-
 def check_int(owner: str, name: str, value: Any, lo: int = 1) -> None:
     """Raise ValueError unless ``value`` is a whole number ``>= lo``."""
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:
         raise ValueError(f"{owner}.{name}: must be a whole number >= {lo}, got {value!r}")
-
-
-def check_hidden(owner: str, value: Any) -> None:
-    """Hidden widths: a non-empty tuple of whole numbers in [1, 4096]."""
-    if (not isinstance(value, tuple) or not value
-            or any(isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= 4096 for h in value)):
-        raise ValueError(f"{owner}.hidden: must be a non-empty tuple of layer widths in [1, 4096], got {value!r}")
 
 
 # ------------------------------------------------------------------------------------------ features

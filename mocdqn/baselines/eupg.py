@@ -21,36 +21,31 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from pydantic import Field
 
 from ..envs import Task
+from ..learn.hyperparameters import Real, Whole, hyperparameters
 from ..utilities import Utility
-from .common import ActorPolicy, check_hidden, check_int, check_range, sample_action
+from .common import ActorPolicy, sample_action
 
 
-@dataclass(frozen=True)
+@hyperparameters(prefix="EUPGConfig.")
 class EUPGConfig:
     """EUPG hyper-parameters."""
 
-    hidden: tuple[int, ...] = (64,)
+    hidden: tuple[Whole(1, 4096), ...] = Field((64,), min_length=1)
     """Hidden layer widths of the policy network (ReLU MLP)."""
-    learning_rate: float = 1e-2
+    learning_rate: Real(0.0, 1.0, lo_open=True) = 1e-2
     """Adam step size."""
-    episodes_per_update: int = 1
+    episodes_per_update: Whole(1) = 1
     """Whole episodes collected per gradient step."""
-    baseline_decay: float = 0.9
+    baseline_decay: Real(0.0, 1.0) = 0.9
     """The baseline b is a running mean of episode utilities, b <- decay * b + (1 - decay) * u(G); 1 disables it (b = 0)."""
-    entropy_coef: float = 0.0
+    entropy_coef: Real(0.0, 1e3) = 0.0
     """Weight beta of the entropy bonus."""
-    max_grad_norm: float = 10.0
+    max_grad_norm: Real(0.0, 1e9, lo_open=True) = 10.0
     """Gradient-norm clip."""
 
-    def __post_init__(self) -> None:
-        check_hidden("EUPGConfig", self.hidden)
-        check_range("EUPGConfig", "learning_rate", self.learning_rate, 0.0, 1.0, lo_open=True)
-        check_int("EUPGConfig", "episodes_per_update", self.episodes_per_update)
-        check_range("EUPGConfig", "baseline_decay", self.baseline_decay, 0.0, 1.0)
-        check_range("EUPGConfig", "entropy_coef", self.entropy_coef, 0.0, 1e3)
-        check_range("EUPGConfig", "max_grad_norm", self.max_grad_norm, 0.0, 1e9, lo_open=True)
 
 
 def accrued_and_future(rewards: torch.Tensor, gamma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -24,20 +24,18 @@ The critic's bootstrap uses a soft-updated copy of the critic (``tau``; 1 = the 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
 
 import numpy as np
 import torch
+from pydantic import Field, InstanceOf
 
 from ..core import Support, project
 from ..envs import Task
 from ..learn.agent import translated_atoms
+from ..learn.hyperparameters import Real, Whole, hyperparameters
 from ..utilities import Utility
 from .common import (
     ActorPolicy,
-    check_hidden,
-    check_int,
-    check_range,
     features,
     mlp,
     n_inputs,
@@ -46,40 +44,29 @@ from .common import (
 )
 
 
-@dataclass(frozen=True)
+@hyperparameters(prefix="MOCACConfig.")
 class MOCACConfig:
     """MOCAC hyper-parameters."""
 
-    actor_hidden: tuple[int, ...] = (64,)
+    actor_hidden: tuple[Whole(1, 4096), ...] = Field((64,), min_length=1)
     """Hidden layer widths of the actor (ReLU MLP)."""
-    critic_hidden: tuple[int, ...] = (64,)
+    critic_hidden: tuple[Whole(1, 4096), ...] = Field((64,), min_length=1)
     """Hidden layer widths of the distributional critic (ReLU MLP, A * K outputs)."""
-    actor_learning_rate: float = 3e-3
+    actor_learning_rate: Real(0.0, 1.0, lo_open=True) = 3e-3
     """Adam step size of the actor."""
-    critic_learning_rate: float = 3e-3
+    critic_learning_rate: Real(0.0, 1.0, lo_open=True) = 3e-3
     """Adam step size of the critic."""
-    rollout_steps: int = 8
+    rollout_steps: Whole(1) = 8
     """On-policy transitions per update (1-step targets; the batch spans episode boundaries)."""
-    entropy_coef: float = 0.01
+    entropy_coef: Real(0.0, 1e3) = 0.01
     """Weight beta of the actor's entropy bonus."""
-    tau: float = 0.1
+    tau: Real(0.0, 1.0, lo_open=True) = 0.1
     """Soft update rate of the critic copy that bootstraps the target (1 = bootstrap from the critic itself)."""
-    max_grad_norm: float = 10.0
+    max_grad_norm: Real(0.0, 1e9, lo_open=True) = 10.0
     """Gradient-norm clip (actor and critic separately)."""
-    support: Support | None = None
+    support: InstanceOf[Support] | None = None
     """The critic's grid; None: the task's default support."""
 
-    def __post_init__(self) -> None:
-        check_hidden("MOCACConfig", self.actor_hidden)
-        check_hidden("MOCACConfig", self.critic_hidden)
-        check_range("MOCACConfig", "actor_learning_rate", self.actor_learning_rate, 0.0, 1.0, lo_open=True)
-        check_range("MOCACConfig", "critic_learning_rate", self.critic_learning_rate, 0.0, 1.0, lo_open=True)
-        check_int("MOCACConfig", "rollout_steps", self.rollout_steps)
-        check_range("MOCACConfig", "entropy_coef", self.entropy_coef, 0.0, 1e3)
-        check_range("MOCACConfig", "tau", self.tau, 0.0, 1.0, lo_open=True)
-        check_range("MOCACConfig", "max_grad_norm", self.max_grad_norm, 0.0, 1e9, lo_open=True)
-        if self.support is not None and not isinstance(self.support, Support):
-            raise ValueError(f"MOCACConfig.support: must be a mocdqn.Support or None, got {self.support!r}")
 
 
 def critic_target(p_next: torch.Tensor, pi_next: torch.Tensor, rewards: torch.Tensor, dones: torch.Tensor,

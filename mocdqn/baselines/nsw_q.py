@@ -19,42 +19,33 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable
-from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field
 
 from ..envs import Task
+from ..learn.hyperparameters import Real, hyperparameters
 from ..utilities import Utility
-from .common import check_range
 
 
-@dataclass(frozen=True)
+@hyperparameters(prefix="NSWQConfig.")
 class NSWQConfig:
     """NSW-Q-learning hyper-parameters."""
 
-    learning_rate: float = 0.1
+    learning_rate: Real(0.0, 1.0, lo_open=True) = 0.1
     """TD step size alpha."""
-    epsilon_start: float = 1.0
+    epsilon_start: Real(0.0, 1.0) = 1.0
     """Initial probability of a uniformly random legal action."""
-    epsilon_end: float = 0.1
+    epsilon_end: Real(0.0, 1.0) = 0.1
     """Final probability of a random action."""
-    exploration_fraction: float = 0.5
+    exploration_fraction: Real(0.0, 1.0) = 0.5
     """Fraction of the training budget over which epsilon decays linearly."""
-    log_floor: float = 1e-6
+    log_floor: Real(0.0, 1e6, lo_open=True) = 1e-6
     """Epsilon inside the logarithm: each objective's welfare term is log(max(x, log_floor))."""
-    condition_on_time: bool = True
+    condition_on_time: Annotated[bool, Field(strict=True)] = True
     """Key the table by (state, t) rather than by state alone."""
 
-    def __post_init__(self) -> None:
-        check_range("NSWQConfig", "learning_rate", self.learning_rate, 0.0, 1.0, lo_open=True)
-        check_range("NSWQConfig", "epsilon_start", self.epsilon_start, 0.0, 1.0)
-        check_range("NSWQConfig", "epsilon_end", self.epsilon_end, 0.0, 1.0)
-        check_range("NSWQConfig", "exploration_fraction", self.exploration_fraction, 0.0, 1.0)
-        check_range("NSWQConfig", "log_floor", self.log_floor, 0.0, 1e6, lo_open=True)
-        if not isinstance(self.condition_on_time, bool):
-            # configs raise ValueError for every bad field, as mocdqn.ConfigError does
-            raise ValueError(f"NSWQConfig.condition_on_time: must be True or False, got {self.condition_on_time!r}")  # noqa: TRY004
 
 
 def nash_welfare(q: np.ndarray, accrued: np.ndarray, t: int, gamma: np.ndarray, log_floor: float) -> np.ndarray:

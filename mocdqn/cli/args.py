@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from typing import Any
 
@@ -10,7 +9,8 @@ import numpy as np
 
 from ..core import Support
 from ..envs import environment_names, make_task
-from ..learn.config import Config, default_config, field_docs
+from ..learn.config import Config, default_config
+from ..learn.hyperparameters import allowed, python_type
 
 
 class CLIError(ValueError):
@@ -52,20 +52,21 @@ def task_from_args(args):
 
 
 def add_config_args(p: argparse.ArgumentParser) -> None:
-    docs = field_docs()
-    g = p.add_argument_group("hyper-parameters (defaults per environment, see mocdqn.config.ENV_DEFAULTS)")
-    for f in dataclasses.fields(Config):
-        flag = "--" + f.name.replace("_", "-")
-        help_text = docs.get(f.name, "")
-        if f.type in ("bool", bool):
-            g.add_argument(flag, dest=f"hp_{f.name}", action=argparse.BooleanOptionalAction, default=None, help=help_text)
-        elif f.name == "hidden":
-            g.add_argument(flag, dest=f"hp_{f.name}", default=None, help=help_text + " Comma-separated, e.g. 256,256.")
-        elif f.type in ("str", str):
-            g.add_argument(flag, dest=f"hp_{f.name}", default=None, metavar="STR", help=help_text)
+    """One flag per `Config` field, from its type and docstring; unset flags stay None (the
+    environment's tuned defaults apply)."""
+    g = p.add_argument_group("hyper-parameters (defaults per environment: mocdqn/envs/<name>/defaults.py)")
+    for name, info in Config.__pydantic_fields__.items():
+        flag, dest = "--" + name.replace("_", "-"), f"hp_{name}"
+        kind, choices = python_type(info.annotation)
+        help_text = f"{info.description} Allowed: {allowed(info.annotation, info.metadata)}."
+        if kind is bool:
+            g.add_argument(flag, dest=dest, action=argparse.BooleanOptionalAction, default=None, help=help_text)
+        elif kind is tuple:
+            g.add_argument(flag, dest=dest, default=None, metavar="N,N", help=help_text + " Comma-separated, e.g. 256,256.")
+        elif choices is not None:   # checked by Config, so that the error is one line like the others
+            g.add_argument(flag, dest=dest, default=None, metavar="|".join(choices), help=help_text)
         else:
-            typ = int if f.type in ("int", int) else float
-            g.add_argument(flag, dest=f"hp_{f.name}", type=typ, default=None, metavar=typ.__name__.upper(), help=help_text)
+            g.add_argument(flag, dest=dest, type=kind, default=None, metavar=kind.__name__.upper(), help=help_text)
 
 
 def config_from_args(args, task):
