@@ -1,11 +1,11 @@
 """Training runs: start (202), list, inspect, follow (SSE), cancel/delete."""
 from __future__ import annotations
 
-import asyncio
 import json
+from typing import Annotated
 
-from fastapi import APIRouter
-from fastapi.responses import StreamingResponse
+from fastapi import APIRouter, Header
+from sse_starlette import EventSourceResponse
 
 from ..deps import RunsDep
 from ..schemas import RunInfo, RunRequest
@@ -33,35 +33,31 @@ def delete_run(run_id: str, runs: RunsDep):
     return runs.cancel_or_delete(run_id).info()
 
 
-def sse(kind: str, payload: dict) -> str:
-    return f"event: {kind}\ndata: {json.dumps(payload)}\n\n"
-
-
-@router.get("/{run_id}/events", response_class=StreamingResponse,
+@router.get("/{run_id}/events", response_class=EventSourceResponse,
             responses={200: {"content": {"text/event-stream": {}},
-                             "description": "event: progress | eval | done, data: JSON"}})
-async def run_events(run_id: str, runs: RunsDep):
+                             "description": "event: progress | eval | done, data: JSON, id: the event's index "
+                                            "(a reconnecting client's Last-Event-ID resumes after it)"}})
+async def run_events(run_id: str, runs: RunsDep, last_event_id: Annotated[str | None, Header()] = None):
     run = runs.get(run_id)
+    try:
+        cursor = int(last_event_id) + 1 if last_event_id is not None else 0
+    except ValueError:
+        cursor = 0
 
     async def stream():
-        # Reads the run's event log; the run does not depend on us, so a client leaving stops only this loop.
-        cursor = 0
-        idle = 0.0
-        while True:
-            events = run.events[cursor:]
-            cursor += len(events)
-            for kind, payload in events:
-                yield sse(kind, payload)
-                if kind == "done":
-                    return
-            if not events:
-                await asyncio.sleep(0.1)
-                idle += 0.1
-                if idle >= 15.0:
-                    idle = 0.0
-                    yield ": keep-alive\n\n"
-            else:
-                idle = 0.0
+        # Reads the run's event log, woken by each new event; the run does not depend on us, so a
+        # client leaving (sse-starlette notices) stops only this loop.
+        nonlocal cursor
+        with run.subscribe() as changed:
+            while True:
+                events = run.events[cursor:]
+                for i, (kind, payload) in enumerate(events, start=cursor):
+                    yield {"event": kind, "data": json.dumps(payload), "id": str(i)}
+                    if kind == "done":
+                        return
+                cursor += len(events)
+                if not events:
+                    await changed.wait()
+                    changed.clear()
 
-    return StreamingResponse(stream(), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+    return EventSourceResponse(stream(), ping=15, sep="\n", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

@@ -6,6 +6,8 @@ A child that dies without saying "done" (e.g. SIGKILL) marks its run failed with
 """
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import datetime as _dt
 import json
 import logging
@@ -57,11 +59,33 @@ class Run:
     cancel_requested: bool = False
     cancelled_at: float = 0.0
     cond: threading.Condition = field(default_factory=threading.Condition)
+    listeners: list = field(default_factory=list)      # [(event loop, asyncio.Event)] of the open event streams
 
     def info(self) -> dict:
         return {"id": self.id, "status": self.status, "steps_done": self.steps_done, "steps_total": self.steps_total,
                 "evaluations": list(self.evaluations), "agent_id": self.agent_id, "error": self.error,
                 "created": self.created}
+
+    @contextlib.contextmanager
+    def subscribe(self):
+        """An `asyncio.Event` of the calling loop, set whenever an event is appended (for the SSE stream)."""
+        changed = asyncio.Event()
+        listener = (asyncio.get_running_loop(), changed)
+        with self.cond:
+            self.listeners.append(listener)
+        try:
+            yield changed
+        finally:
+            with self.cond:
+                self.listeners.remove(listener)
+
+    def notify(self) -> None:
+        """Wake every open event stream (called with ``cond`` held, after the event log changed)."""
+        for loop, changed in self.listeners:
+            try:
+                loop.call_soon_threadsafe(changed.set)
+            except RuntimeError:    # that stream's loop has closed; its stream unsubscribes as it unwinds
+                pass
 
     @property
     def finished(self) -> bool:
@@ -271,6 +295,7 @@ class RunManager:
                 setattr(run, k, v)
             if event is not None:
                 run.events.append(event)
+                run.notify()
             run.cond.notify_all()
 
     def _watch(self, run: Run, q) -> None:

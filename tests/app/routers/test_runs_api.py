@@ -66,10 +66,9 @@ def test_run_finishes_and_registers_an_agent(runs_client, settings, client_error
     # the limit is one run at a time here: the next one is refused, naming it
     body = client_error(runs_client.post("/api/runs", json=TOY), "runs", 429)
     assert "at most 1" in body["detail"]
-    # the server stays responsive while the worker trains
-    t0 = time.perf_counter()
+    # the server answers while the worker trains (it trains in its own process; how fast the server
+    # answers under load is measured in benchmarks/load.py, not asserted here)
     assert runs_client.get("/healthz").status_code == 200
-    assert time.perf_counter() - t0 < 1.0
     # follow the events until done (the stream ends itself)
     with runs_client.stream("GET", f"/api/runs/{info['id']}/events") as s:
         assert s.headers["content-type"].startswith("text/event-stream")
@@ -90,6 +89,11 @@ def test_run_finishes_and_registers_an_agent(runs_client, settings, client_error
     assert agents[done["agent_id"]]["source"] == "run" and agents[done["agent_id"]]["steps"] == 300
     r = runs_client.post(f"/api/agents/{done['agent_id']}/distribution", json={"state": [0]})
     assert r.status_code == 200
+    # every event has its index as id; a client reconnecting with the last id it saw gets the rest only
+    ids = [int(line[len("id: "):]) for line in text.splitlines() if line.startswith("id: ")]
+    assert ids == list(range(len(events)))
+    resumed = runs_client.get(f"/api/runs/{info['id']}/events", headers={"Last-Event-ID": str(ids[-3])}).text
+    assert parse_sse(resumed) == events[-2:]
     # DELETE on a finished run removes its record
     assert runs_client.delete(f"/api/runs/{info['id']}").status_code == 200
     client_error(runs_client.get(f"/api/runs/{info['id']}"), "run", 404)
