@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from collections import deque
 
 import numpy as np
@@ -231,12 +230,11 @@ def test_dst_discounted_matches_brute_force(gamma):
 
 
 @pytest.mark.parametrize("m", ["default", "concave", "mirrored", "mocac"])
-def test_dst_solves_fast(m):
+def test_dst_solves_every_map(m):
+    # the time each takes is measured in benchmarks/oracle.py
     task = make_task("dst", map=m)  # fresh: includes stepping the real env to build the model
-    start = time.perf_counter()
     opt = exact_optimum(task, debt_utility())
-    assert time.perf_counter() - start < 2.0
-    assert opt.worst <= opt.value
+    assert opt.worst <= opt.value and opt.trajectory[0].state == task.initial_state()
 
 
 def test_dst_return_distribution_is_the_optimal_path():

@@ -1,14 +1,14 @@
 """Issue #6.2, hostile input, through the live server's HTTP API: expression utilities, checkpoint
 paths, oversized bodies and absurd training requests are refused with a clear error naming the
-field, in bounded time, and leave nothing behind (no run, no worker, no agent).
+field, and leave nothing behind (no run, no worker, no agent). How fast they are refused is measured
+in benchmarks/hostile_input.py.
 
-The library-level proofs are beside their code: every expression construct in tests/test_expr.py,
+The library-level proofs are beside their code: every expression construct in tests/utilities/test_expr.py,
 the path rules in tests/app/routers/test_agents_api.py, the in-process 413 in tests/app/test_main.py.
 """
 from __future__ import annotations
 
 import shutil
-import time
 
 import pytest
 
@@ -17,7 +17,6 @@ from mocdqn.utilities import MAX_FAMILY
 
 from .helpers import LIMITS, SHIPPED, TOY, child_pids, client_error
 
-BOUNDED_S = 5.0          # "bounded time": generous, the refusals take milliseconds
 DISTRIBUTION = "/api/agents/dst-deadlines/distribution"
 
 HOSTILE_EXPRESSIONS = [
@@ -39,28 +38,20 @@ def _utility(source: str, form: str):
     return f"expr:{source}" if form == "compact" else {"name": "expr", "params": {"expr": source}}
 
 
-def _timed(call):
-    t0 = time.perf_counter()
-    response = call()
-    return response, time.perf_counter() - t0
-
-
 # --------------------------------------------------------------------------- expression utilities
 @pytest.mark.parametrize("form", ["compact", "json"])
 @pytest.mark.parametrize("source,why", HOSTILE_EXPRESSIONS, ids=[s[:24] for s, _ in HOSTILE_EXPRESSIONS])
 def test_hostile_expression_is_refused_by_the_distribution_endpoint(api, source, why, form):
-    response, elapsed = _timed(lambda: api.post(DISTRIBUTION, json={"state": [0, 0], "utility": _utility(source, form)}))
+    response = api.post(DISTRIBUTION, json={"state": [0, 0], "utility": _utility(source, form)})
     body = client_error(response, 422, "utility.params.expr")
     assert why in body["detail"] and "\n" not in body["detail"] and len(body["detail"]) < 400, body
-    assert elapsed < BOUNDED_S
 
 
 @pytest.mark.parametrize("source,why", HOSTILE_EXPRESSIONS, ids=[s[:24] for s, _ in HOSTILE_EXPRESSIONS])
 def test_hostile_expression_is_refused_before_a_run_starts(api, source, why):
     workers = child_pids()
-    response, elapsed = _timed(lambda: api.post("/api/runs", json={**TOY, "steps": 300, "utility": f"expr:{source}"}))
+    response = api.post("/api/runs", json={**TOY, "steps": 300, "utility": f"expr:{source}"})
     assert why in client_error(response, 422, "utility.params.expr")["detail"]
-    assert elapsed < BOUNDED_S
     assert api.get("/api/runs").json() == [] and child_pids() == workers
 
 
@@ -174,10 +165,9 @@ ABSURD_RUNS = [
                                                                 "2^64-seed"])
 def test_absurd_run_is_refused_before_anything_is_allocated(api, checkpoints, body, field, words):
     workers = child_pids()
-    response, elapsed = _timed(lambda: api.post("/api/runs", json=body))
+    response = api.post("/api/runs", json=body)
     detail = client_error(response, 422, field)["detail"]
     assert all(w in detail for w in words), detail
-    assert elapsed < BOUNDED_S
     # refused before a run exists: no record, no worker process, no run folder
     assert api.get("/api/runs").json() == []
     assert child_pids() == workers

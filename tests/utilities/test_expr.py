@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 import torch
 
@@ -137,12 +135,10 @@ HOSTILE = [
 
 
 @pytest.mark.parametrize("source, fragment", HOSTILE, ids=[s[:30] for s, _ in HOSTILE])
-def test_hostile_input_rejected_quickly(source, fragment):
-    start = time.perf_counter()
+def test_hostile_input_rejected_with_one_line(source, fragment):
+    # how fast each is refused is measured in benchmarks/hostile_input.py
     with pytest.raises(ExprError) as info:
         compile_expr(source, 2, {})
-    elapsed = time.perf_counter() - start
-    assert elapsed < 0.1
     message = str(info.value)
     assert fragment in message
     assert "\n" not in message
