@@ -16,11 +16,18 @@ TOY = {"env": "toy", "utility": "product", "steps": 300, "seed": 0}
 
 
 @pytest.fixture(scope="module")
-def runs_client(settings):
+def runs_settings(settings, tmp_path_factory):
+    """The session's settings with a checkpoints folder of its own: the runs recorded here must not come
+    back (runs survive a restart) in the apps other test files create in the same worker."""
+    return settings.model_copy(update={"checkpoints_dir": tmp_path_factory.mktemp("runs-checkpoints")})
+
+
+@pytest.fixture(scope="module")
+def runs_client(runs_settings):
     """A separate app (one run at a time) so that run tests do not share state with the others."""
     from app.main import create_app
 
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(runs_settings)) as c:
         yield c
 
 
@@ -58,7 +65,7 @@ def test_bad_run_requests(runs_client, client_error, body, field, words):
     assert runs_client.get("/api/runs").json() == [] or all(x["status"] != "running" for x in runs_client.get("/api/runs").json())
 
 
-def test_run_finishes_and_registers_an_agent(runs_client, settings, client_error):
+def test_run_finishes_and_registers_an_agent(runs_client, runs_settings, client_error):
     r = runs_client.post("/api/runs", json=TOY)
     assert r.status_code == 202, r.text
     info = r.json()
@@ -84,7 +91,7 @@ def test_run_finishes_and_registers_an_agent(runs_client, settings, client_error
     done = events[-1][1]
     assert done["status"] == "finished" and done["steps_done"] == 300 and done["error"] is None
     assert done["agent_id"] == f"run-{info['id']}"
-    assert (settings.checkpoints_dir / "dashboard-runs" / info["id"] / "config.json").is_file()
+    assert (runs_settings.checkpoints_dir / "dashboard-runs" / info["id"] / "config.json").is_file()
     agents = {a["id"]: a for a in runs_client.get("/api/agents").json()}
     assert agents[done["agent_id"]]["source"] == "run" and agents[done["agent_id"]]["steps"] == 300
     r = runs_client.post(f"/api/agents/{done['agent_id']}/distribution", json={"state": [0]})
