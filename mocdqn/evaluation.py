@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -27,24 +29,70 @@ class PolicyScore:
 
 @dataclass(frozen=True)
 class Evaluation:
+    """One learner's policy scored on a clean environment at one step of training, against the exact
+    optimum of its utility: what MO-CDQN and every baseline report alike."""
+
     learner: int
     utility: str                 # compact spec
     optimum: float
     greedy: PolicyScore
-    softmax: PolicyScore
+    softmax: PolicyScore | None = None   # the baselines score their greedy policy only
+    steps: int = 0
 
     @property
     def fraction_greedy(self) -> float:
         return fraction_of_optimum(self.greedy.esr, self.optimum)
 
     @property
-    def fraction_softmax(self) -> float:
-        return fraction_of_optimum(self.softmax.esr, self.optimum)
+    def fraction_softmax(self) -> float | None:
+        return None if self.softmax is None else fraction_of_optimum(self.softmax.esr, self.optimum)
 
     def to_json(self) -> dict:
-        return {"learner": self.learner, "utility": self.utility, "optimum": self.optimum,
-                "greedy": self.greedy.to_json(), "softmax": self.softmax.to_json(),
+        return {"steps": self.steps, "learner": self.learner, "utility": self.utility, "optimum": self.optimum,
+                "greedy": self.greedy.to_json(), "softmax": None if self.softmax is None else self.softmax.to_json(),
                 "fraction_greedy": self.fraction_greedy, "fraction_softmax": self.fraction_softmax}
+
+    def curve_row(self) -> dict:
+        """The row of a learning curve: ``{"steps", "learner", "utility", "greedy_esr", "optimum", "fraction"}``."""
+        return {"steps": self.steps, "learner": self.learner, "utility": self.utility, "greedy_esr": self.greedy.esr,
+                "optimum": self.optimum, "fraction": self.fraction_greedy}
+
+
+class Policy(Protocol):
+    """A trained policy as evaluation sees it: an MO-CDQN agent or a baseline's policy."""
+
+    n_learners: int
+
+    def act(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0, greedy: bool = True, *,
+            learner: int = 0) -> int: ...
+
+
+@dataclass
+class TrainResult:
+    """What a training run returns, for MO-CDQN and the baselines alike.
+
+    ``policy`` is the trained :class:`~mocdqn.learn.agent.Agent` (MO-CDQN) or the baseline's policy;
+    ``history`` every evaluation made during training, in order (each with its step).
+    """
+
+    policy: Policy
+    history: list[Evaluation]
+    interrupted: bool
+    wall_clock_s: float
+    directory: Path | None = None
+
+    @property
+    def agent(self) -> Agent:
+        """The trained MO-CDQN agent (the policy of an MO-CDQN run)."""
+        return self.policy
+
+    @property
+    def evaluations(self) -> list[Evaluation]:
+        """The last evaluation of every learner."""
+        if not self.history:
+            return []
+        last = self.history[-1].steps
+        return [e for e in self.history if e.steps == last]
 
 
 def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: int) -> np.ndarray:
@@ -93,7 +141,7 @@ def evaluate(agent: Agent, learner: int = 0, episodes: int = 10, seed: int = 10_
     n_greedy = 1 if agent.task.deterministic else episodes
     greedy = score_returns(agent, learner, run_episodes(agent, learner, n_greedy, True, seed), "greedy")
     soft = score_returns(agent, learner, run_episodes(agent, learner, episodes, False, seed + 7919), "softmax")
-    return Evaluation(learner, agent.utilities[learner].spec, float(opt.value), greedy, soft)
+    return Evaluation(learner, agent.utilities[learner].spec, float(opt.value), greedy, soft, steps=agent.steps)
 
 
 def learner_evaluations(episodes: int, seed: int) -> Callable[[Agent], list[Evaluation]]:
@@ -154,5 +202,5 @@ def true_return_distribution(agent: Agent, state, action: int, accrued=None, t: 
     return future_distribution(agent.task, decide, state, action, accrued, t)
 
 
-__all__ = ["Evaluation", "PathStep", "PolicyScore", "decider", "evaluate", "exact_greedy_esr", "greedy_path",
+__all__ = ["Evaluation", "PathStep", "Policy", "PolicyScore", "TrainResult", "decider", "evaluate", "exact_greedy_esr", "greedy_path",
            "learner_evaluations", "one_by_one", "total_variation", "true_return_distribution"]

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from . import algorithms
+from .baselines import train_baseline
 from .core import Support
 from .envs import Task, make_task
-from .evaluation import Evaluation, learner_evaluations
+from .evaluation import Evaluation, TrainResult, learner_evaluations
 from .io.checkpoint import (
     CONFIG_NAME,
     CheckpointError,
@@ -28,15 +29,6 @@ from .learn.agent import Agent
 from .learn.config import Config, default_config
 from .learn.trainer import Trainer, new_agent
 from .utilities import utility as make_utility
-
-
-@dataclass
-class TrainResult:
-    agent: Agent
-    evaluations: list[Evaluation]
-    interrupted: bool
-    wall_clock_s: float
-    directory: Path | None
 
 
 class _Stop(Exception):
@@ -155,23 +147,36 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
             save(agent, out, target=tr.target, extra={"episodes": tr.episodes,
                                                       "evaluations": [e.to_json() for e in evals]},
                  trainer_state=tr.state() if resumable else None)
+        history.extend(evals)
         if on_eval is not None:
             on_eval(step, evals)
 
     interrupted = False
-    evaluations: list[Evaluation] = []
+    history: list[Evaluation] = []
     try:
-        evaluations = trainer.run(steps - start, on_step=on_step, on_eval=eval_hook, start=start)
+        trainer.run(steps - start, on_step=on_step, on_eval=eval_hook, start=start)
     except _Stop:
         interrupted = True
-        evaluations = trainer.evaluate(agent)
-        eval_hook(agent.steps, evaluations, trainer)
+        eval_hook(agent.steps, trainer.evaluate(agent), trainer)
     finally:
         if bar is not None:
             bar.close()
         if logger is not None:
             logger.close()
-    return TrainResult(agent, evaluations, interrupted, time.perf_counter() - t0, Path(out) if out else None)
+    return TrainResult(agent, history, interrupted, time.perf_counter() - t0, Path(out) if out else None)
+
+
+def train_algorithm(algorithm: str, task: Task, utilities: Sequence, *, steps: int, seed: int = 0,
+                    eval_every: int, eval_episodes: int,
+                    on_eval: Callable[[int, list[Evaluation]], None] | None = None) -> TrainResult:
+    """Any algorithm of :mod:`mocdqn.algorithms` on ``task``, evaluated every ``eval_every`` steps (MO-CDQN
+    with the task's tuned hyper-parameters, a baseline with its defaults), no files written."""
+    algorithm = algorithms.choose(algorithm, len(utilities))
+    if algorithm in algorithms.BASELINES:
+        return train_baseline(algorithm, task, make_utility(utilities[0], n_objectives=task.n_objectives), steps, seed,
+                              on_eval=on_eval, eval_every=eval_every, eval_episodes=eval_episodes)
+    config = default_config(task.name, eval_every=eval_every, eval_episodes=eval_episodes)
+    return train_run(task, utilities, steps=steps, seed=seed, config=config, algorithm=algorithm, on_eval=on_eval)
 
 
 def train(task: Task | str, utility=None, *, utilities=None, steps: int, seed: int = 0, config: Config | None = None,

@@ -15,17 +15,11 @@ import numpy as np
 import torch
 
 from ..envs import Task
+from ..evaluation import Policy
 from ..utilities import Utility
 
 #: ``act(obs, accrued float64 [d], t) -> action``: a policy as evaluation sees it.
 ActFn = Callable[[Any, np.ndarray, int], int]
-
-
-class Policy(Protocol):
-    """What a trained baseline hands back."""
-
-    def act(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0, greedy: bool = True,
-            rng: np.random.Generator | None = None) -> int: ...
 
 
 class Learner(Protocol):
@@ -128,6 +122,8 @@ def evaluate_policy(task: Task, act: ActFn, utility: Utility, episodes: int, see
 class ActorPolicy:
     """A softmax policy network ``pi(a | s, G_acc, t)`` over the task's legal actions (EUPG's and MOCAC's actor)."""
 
+    n_learners = 1
+
     def __init__(self, task: Task, hidden: Sequence[int], generator: torch.Generator):
         self.task = task
         self.scale = return_scale(task)
@@ -145,8 +141,9 @@ class ActorPolicy:
             return torch.softmax(self.logits(np.asarray(obs)[None], acc[None], np.array([t])), -1)[0].double().numpy()
 
     def act(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0, greedy: bool = True,
-            rng: np.random.Generator | None = None) -> int:
-        """The most probable action (ties: the first), or a draw from ``rng`` when ``greedy`` is False."""
+            rng: np.random.Generator | None = None, *, learner: int = 0) -> int:
+        """The most probable action (ties: the first), or a draw from ``rng`` when ``greedy`` is False
+        (``learner``: always 0, a baseline is one policy, as `mocdqn.evaluation.Policy` says)."""
         p = self.probs(obs, accrued, t)
         if greedy:
             return int(np.argmax(p))

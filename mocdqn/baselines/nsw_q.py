@@ -71,6 +71,8 @@ def td_update(q_sa: np.ndarray, reward: np.ndarray, q_next: np.ndarray | None, g
 class NSWPolicy:
     """The NSW-greedy policy of a Q table (missing entries read as zero vectors)."""
 
+    n_learners = 1
+
     def __init__(self, task: Task, config: NSWQConfig):
         self.task, self.config = task, config
         self.gamma = np.asarray(task.gamma, dtype=np.float64)
@@ -93,8 +95,8 @@ class NSWPolicy:
         return self.task.legal_actions(np.asarray(obs)[None])[0]
 
     def act(self, obs: Any, accrued: np.ndarray | None = None, t: int = 0, greedy: bool = True,
-            rng: np.random.Generator | None = None, epsilon: float = 0.0) -> int:
-        """NSW-greedy action; with ``greedy=False``, epsilon-greedy with ``rng``."""
+            rng: np.random.Generator | None = None, epsilon: float = 0.0, *, learner: int = 0) -> int:
+        """NSW-greedy action; with ``greedy=False``, epsilon-greedy with ``rng`` (``learner``: always 0)."""
         acc = np.zeros(self.task.n_objectives) if accrued is None else np.asarray(accrued, dtype=np.float64)
         legal = self.legal(obs)
         if not greedy:

@@ -106,14 +106,15 @@ def _train_baseline(args, task, u, algo: str) -> int:
     eval_every = getattr(args, "hp_eval_every", None) or 1000
     out = Path(args.out) if args.out else None
 
-    def on_eval(row: dict) -> None:
-        print(f"step {row['steps']}: greedy ESR {row['greedy_esr']:.4f} ({row['fraction']:.4f} of the optimum "
-              f"{row['optimum']:.4f})", flush=True)
+    def on_eval(step: int, evals) -> None:
+        for ev in evals:
+            print(f"step {step}: greedy ESR {ev.greedy.esr:.4f} ({ev.fraction_greedy:.4f} of the optimum "
+                  f"{ev.optimum:.4f})", flush=True)
 
     result = train_baseline(algo, task, u, args.steps, args.seed, on_eval=on_eval, eval_every=eval_every)
     if out is not None:
-        write_baseline_logs(out, algo, task, u, args.steps, args.seed, result.rows)
-    last = result.rows[-1]
-    print(f"{algo} [{u.spec}]: greedy ESR {last['greedy_esr']:.4f}, optimum {last['optimum']:.4f}, "
-          f"fraction {last['fraction']:.4f}" + (f"; logs in {out}" if out else ""))
+        write_baseline_logs(out, algo, task, u, args.steps, args.seed, result.history)
+    (last,) = result.evaluations
+    print(f"{algo} [{u.spec}]: greedy ESR {last.greedy.esr:.4f}, optimum {last.optimum:.4f}, "
+          f"fraction {last.fraction_greedy:.4f}" + (f"; logs in {out}" if out else ""))
     return 0

@@ -39,12 +39,11 @@ import torch
 from filelock import FileLock, Timeout
 
 from .. import __version__
-from ..algorithms import ALGORITHMS, BASELINES
-from ..baselines import train_baseline
+from ..algorithms import ALGORITHMS
 from ..envs import make_task
 from ..io.files import atomic_write_bytes
-from ..learn.config import default_config
-from ..training import train_run
+from ..learn.agent import Agent
+from ..training import train_algorithm
 from ..utilities import utility as make_utility
 from .protocols import BACKENDS, ReproduceError, RunSpec
 from .store import RESULT_VERSION, load_result, write_result
@@ -63,43 +62,28 @@ def execute(spec_json: dict) -> dict:
     spec = RunSpec.from_json(spec_json)
     task = make_task(spec.env, **spec.task)
     utilities = [make_utility(u, n_objectives=task.n_objectives) for u in spec.utilities]
-    curve: list[dict] = []
     t0 = time.perf_counter()
     start_obs = task.observation(task.initial_state())
     out: dict[str, Any] = {"version": RESULT_VERSION, "spec": spec.to_json(), "key": spec.key()}
-    if spec.algo in ("mo-cdqn", "distributed"):
-        config = default_config(task.name, eval_every=spec.eval_every, eval_episodes=spec.eval_episodes)
-
-        def on_eval(step, evs):
-            for e in evs:
-                curve.append({"steps": step, "learner": e.learner, "utility": e.utility, "greedy_esr": e.greedy.esr,
-                              "optimum": e.optimum, "fraction": e.fraction_greedy})
-
-        result = train_run(task, utilities, steps=spec.steps, seed=spec.seed, config=config, on_eval=on_eval)
-        agent = result.agent
-        out["first_action"] = [int(agent.act(start_obs, None, 0, greedy=True, learner=m)) for m in range(agent.n_learners)]
-        if task.n_objectives == 2:
-            dists = []
-            for m in range(agent.n_learners):
-                d = agent.return_distribution(start_obs, None, 0, learner=m)
-                dists.append({"learner": m, "utility": d.utility.spec, "greedy_action": d.greedy_action,
-                              "action_names": list(d.action_names), "objective_names": list(d.objective_names),
-                              "axes": [agent.support.axis(j).tolist() for j in range(2)],
-                              "grids": [d.marginal(a, (0, 1)).tolist() for a in range(d.probs.shape[0])],
-                              "expected_return": d.expected_return.tolist(),
-                              "expected_utility": d.expected_utility.tolist()})
-            out["distributions"] = dists
-    elif spec.algo in BASELINES:
-        def on_row(row):
-            curve.append({"steps": row["steps"], "learner": 0, "utility": utilities[0].spec,
-                          "greedy_esr": row["greedy_esr"], "optimum": row["optimum"], "fraction": row["fraction"]})
-
-        res = train_baseline(spec.algo, task, utilities[0], spec.steps, spec.seed, on_eval=on_row,
-                             eval_every=spec.eval_every, eval_episodes=spec.eval_episodes)
-        out["first_action"] = [int(res.policy.act(start_obs, np.zeros(task.n_objectives), 0, greedy=True))]
-    else:
+    if spec.algo not in ALGORITHMS:
         raise ReproduceError(f"algo: unknown {spec.algo!r}; allowed: {', '.join(ALGORITHMS)}")
-    out["curve"] = curve
+    result = train_algorithm(spec.algo, task, utilities, steps=spec.steps, seed=spec.seed, eval_every=spec.eval_every,
+                             eval_episodes=spec.eval_episodes)
+    policy = result.policy
+    out["first_action"] = [int(policy.act(start_obs, np.zeros(task.n_objectives), 0, greedy=True, learner=m))
+                           for m in range(policy.n_learners)]
+    if isinstance(policy, Agent) and task.n_objectives == 2:
+        dists = []
+        for m in range(policy.n_learners):
+            d = policy.return_distribution(start_obs, None, 0, learner=m)
+            dists.append({"learner": m, "utility": d.utility.spec, "greedy_action": d.greedy_action,
+                          "action_names": list(d.action_names), "objective_names": list(d.objective_names),
+                          "axes": [policy.support.axis(j).tolist() for j in range(2)],
+                          "grids": [d.marginal(a, (0, 1)).tolist() for a in range(d.probs.shape[0])],
+                          "expected_return": d.expected_return.tolist(),
+                          "expected_utility": d.expected_utility.tolist()})
+        out["distributions"] = dists
+    out["curve"] = [e.curve_row() for e in result.history]
     out["wall_s"] = time.perf_counter() - t0
     out["machine"] = machine()
     return out

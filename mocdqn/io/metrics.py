@@ -130,7 +130,7 @@ def read_eval_csv(path: str | Path) -> list[dict[str, Any]]:
 
 
 def write_baseline_logs(directory: str | Path, algorithm: str, task, utility, steps: int, seed: int,
-                        rows: Sequence[dict]) -> None:
+                        history: Sequence[Evaluation]) -> None:
     """A baseline run's logs (it has no checkpoint): ``eval.csv``, one row per evaluation of its greedy
     policy (steps, greedy ESR, optimum, fraction, mean return per objective), and ``baseline.json``."""
     directory = Path(directory)
@@ -138,8 +138,8 @@ def write_baseline_logs(directory: str | Path, algorithm: str, task, utility, st
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["steps", "greedy_esr", "optimum", "fraction", *[f"greedy_return/{n}" for n in names]])
-    w.writerows([r["steps"], r["greedy_esr"], r["optimum"], r["fraction"], *r["mean_return"]] for r in rows)
+    w.writerows([e.steps, e.greedy.esr, e.optimum, e.fraction_greedy, *e.greedy.mean_return] for e in history)
     atomic_write_bytes(directory / "eval.csv", buf.getvalue().encode())
     summary = {"algorithm": algorithm, "task": task.to_json(), "utility": utility.to_json(), "steps": steps,
-               "seed": seed, "evaluations": list(rows)}
+               "seed": seed, "evaluations": [e.to_json() for e in history]}
     atomic_write_bytes(directory / "baseline.json", (json.dumps(summary, indent=2) + "\n").encode())

@@ -241,11 +241,11 @@ def test_esr_baselines_learn_the_toy(toy, name, steps):
     """EUPG and MOCAC optimise the ESR: a0 (u = 15 for sure) beats the gamble a1 (u = 11 either way)."""
     results = {}
     for seed in range(5):
-        policy, rows = train_baseline(name, toy, PRODUCT, steps=steps, seed=seed)
-        results[seed] = (_first_action(policy, toy), rows[-1]["greedy_esr"])
+        result = train_baseline(name, toy, PRODUCT, steps=steps, seed=seed)
+        results[seed] = (_first_action(result.policy, toy), result.history[-1].greedy.esr)
     good = [s for s, (a, esr) in results.items() if a == 0 and esr == pytest.approx(15.0)]
     assert len(good) >= 4, results
-    assert rows[-1]["optimum"] == pytest.approx(15.0)
+    assert result.history[-1].optimum == pytest.approx(15.0)
 
 
 def test_nsw_q_learning_picks_the_gamble_on_the_toy(toy):
@@ -253,18 +253,22 @@ def test_nsw_q_learning_picks_the_gamble_on_the_toy(toy):
     for seed in range(5):
         result = train_baseline("nsw-q", toy, PRODUCT, steps=2_000, seed=seed)
         assert _first_action(result.policy, toy) == 1, seed
-        assert result.final["greedy_esr"] == pytest.approx(11.0)
-        assert result.final["fraction"] == pytest.approx(11.0 / 15.0)
+        (final,) = result.evaluations
+        assert final.greedy.esr == pytest.approx(11.0)
+        assert final.fraction_greedy == pytest.approx(11.0 / 15.0)
         q = result.policy.q(np.int64(0), 0)
         assert q[1] == pytest.approx([6.0, 6.0], abs=1.5) and q[0] == pytest.approx([5.0, 3.0], abs=0.1)
 
 
 def test_train_baseline_evaluates_on_schedule(toy):
     seen = []
-    _policy, rows = train_baseline("nsw-q", toy, PRODUCT, steps=100, seed=0, eval_every=40, on_eval=seen.append)
-    assert [r["steps"] for r in rows] == [40, 80, 100]
-    assert seen == rows
-    assert set(rows[0]) == {"steps", "greedy_esr", "optimum", "fraction", "mean_return"}
+    result = train_baseline("nsw-q", toy, PRODUCT, steps=100, seed=0, eval_every=40,
+                            on_eval=lambda step, evals: seen.extend((step, e) for e in evals))
+    assert [e.steps for e in result.history] == [40, 80, 100]
+    assert seen == [(e.steps, e) for e in result.history]
+    # the same result type as MO-CDQN's: one learner's greedy policy against the exact optimum
+    assert set(result.history[0].curve_row()) == {"steps", "learner", "utility", "greedy_esr", "optimum", "fraction"}
+    assert result.history[0].softmax is None and result.policy.n_learners == 1
     with pytest.raises(ValueError, match="name: unknown baseline 'dqn'"):
         train_baseline("dqn", toy, PRODUCT, steps=10, seed=0)
 

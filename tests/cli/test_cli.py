@@ -211,7 +211,7 @@ def test_train_a_baseline_through_the_cli(capsys, tmp_path):
     assert rows[0] == "steps,greedy_esr,optimum,fraction,greedy_return/r0,greedy_return/r1"
     assert [r.split(",")[0] for r in rows[1:]] == ["500", "1000", "1500", "2000"]
     summary = json.loads((tmp_path / "baseline.json").read_text())
-    assert summary["algorithm"] == "nsw-q" and summary["evaluations"][-1]["greedy_esr"] == pytest.approx(11.0)
+    assert summary["algorithm"] == "nsw-q" and summary["evaluations"][-1]["greedy"]["esr"] == pytest.approx(11.0)
     assert "fraction 0.7333" in text
     code, _, err = run_main(capsys, "train", "toy", "--utility", "product", "--utility", "max", "--algo", "eupg",
                             "--steps", "10", "--out", str(tmp_path / "x"))
