@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
+from tabulate import tabulate
 
 from ..algorithms import LABELS
 from ..exact.oracle import fraction_of_optimum
@@ -21,6 +22,11 @@ from ..io.files import atomic_write_bytes
 from .paper import TABLE1_UTILITIES
 from .protocols import EXPERIMENTS, RunSpec
 from .store import load_result, stored_results
+
+
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A GitHub-flavoured Markdown table of already formatted cells, columns aligned."""
+    return tabulate(rows, headers=headers, tablefmt="github", disable_numparse=True) + "\n"
 
 
 def _quantiles(xs: list[float]) -> tuple[float, float, float]:
@@ -238,16 +244,16 @@ def progress_markdown(specs: Sequence[RunSpec], stored: dict[str, dict | None]) 
     """The stored runs of a sweep in progress as a Markdown table (``mocdqn reproduce ... --list
     --markdown``): per run its budget, final fractions of the exact optimum, when every learner
     first reached 0.99 of it, and its wall-clock."""
-    lines = ["| run | steps | final fraction of the exact optimum | every learner >= 0.99 from | wall-clock |",
-             "|---|---|---|---|---|"]
+    rows = []
     for s in specs:
         if stored.get(s.run_id) is None:
             continue
         p = run_progress(s, stored[s.run_id])
         final, when = describe_progress(p)
-        lines.append(f"| `{p['run']}` | {p['steps']:,}{' shared' if p['shared'] else ''} | {final} | {when} "
-                     f"| {p['wall_s']:,.0f} s |")
-    return "\n".join(lines) + "\n"
+        rows.append([f"`{p['run']}`", f"{p['steps']:,}{' shared' if p['shared'] else ''}", final, when,
+                     f"{p['wall_s']:,.0f} s"])
+    return markdown_table(["run", "steps", "final fraction of the exact optimum", "every learner >= 0.99 from",
+                           "wall-clock"], rows)
 
 
 def results_markdown(complete: dict[str, list[dict]]) -> str:
@@ -262,18 +268,18 @@ def results_markdown(complete: dict[str, list[dict]]) -> str:
         if exp == "table1":
             lines += [table1_markdown(complete[exp]), "Steps at which each run first had every learner at 0.99 "
                       "of its optimum:", ""]
-        lines += ["| algorithm | utility | steps | final greedy ESR, median [q1, q3] | exact optimum | fraction "
-                  "| median first at 0.99 | per seed first at 0.99 | first action per seed | wall-clock per seed (s) |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+        rows = []
         for g in summarise(exp, complete[exp])["groups"]:
             for u, row in g["utilities"].items():
                 seeds = ", ".join(_fmt_step(x) for x in g["first_step_at_099_per_seed"])
                 actions = ", ".join("/".join(str(a) for a in fa) for fa in g["first_actions"])
                 wall = ", ".join(f"{w:.0f}" for w in g["wall_s"])
-                lines.append(f"| {g['label']} | `{u}` | {g['steps']:,} | {row['median']:.4f} [{row['q1']:.4f}, "
-                             f"{row['q3']:.4f}] | {row['optimum']:.4f} | {row['median_fraction']:.3f} | "
-                             f"{_fmt_step(g['first_step_median_at_099'])} | {seeds} | {actions} | {wall} |")
-        lines.append("")
+                rows.append([g["label"], f"`{u}`", f"{g['steps']:,}", f"{row['median']:.4f} [{row['q1']:.4f}, "
+                             f"{row['q3']:.4f}]", f"{row['optimum']:.4f}", f"{row['median_fraction']:.3f}",
+                             _fmt_step(g["first_step_median_at_099"]), seeds, actions, wall])
+        lines += [markdown_table(["algorithm", "utility", "steps", "final greedy ESR, median [q1, q3]", "exact optimum",
+                                  "fraction", "median first at 0.99", "per seed first at 0.99", "first action per seed",
+                                  "wall-clock per seed (s)"], rows)]
     return "\n".join(lines) + "\n"
 
 
@@ -293,9 +299,9 @@ def table1_markdown(results: list[dict], seeds_planned: int | None = None) -> st
             optimum[u] = row["optimum"]
             seeds[g["algo"]] = max(seeds.get(g["algo"], 0), row["seeds"])
     algos = [a for a in ("distributed", "mo-cdqn", "eupg", "mocac") if a in steps]
-    head = "| utility | exact optimum | " + " | ".join(
-        f"{LABELS[a]} ({steps[a]:,} steps{' in all' if a == 'distributed' else ''})" for a in algos) + " |"
-    lines = [head, "|" + "---|" * (2 + len(algos))]
+    head = ["utility", "exact optimum",
+            *(f"{LABELS[a]} ({steps[a]:,} steps{' in all' if a == 'distributed' else ''})" for a in algos)]
+    rows = []
     for i, u in enumerate(TABLE1_UTILITIES, start=1):
         cells = [f"u{i} `{u}`", f"{optimum[u]:.4f}" if u in optimum else "-"]
         for a in algos:
@@ -303,11 +309,11 @@ def table1_markdown(results: list[dict], seeds_planned: int | None = None) -> st
             part = (f"; {row['seeds']} of {seeds_planned} seeds" if row is not None and seeds_planned
                     and row["seeds"] < seeds_planned else "")
             cells.append("-" if row is None else f"{row['median']:.4f} ({row['median_fraction']:.3f}{part})")
-        lines.append("| " + " | ".join(cells) + " |")
+        rows.append(cells)
     n = f"{seeds_planned} planned per cell" if seeds_planned else ", ".join(f"{LABELS[a]} {seeds[a]}" for a in algos)
-    lines += ["", f"Median over seeds ({n}) of the final greedy ESR on Fruit-Tree depth 7, objectives 0 and 1, "
-                  "gamma 0.99; in brackets the fraction of the exact optimum (1 = optimal)"
-                  + ("; a dash: no seed stored yet." if seeds_planned else ".")]
+    note = (f"Median over seeds ({n}) of the final greedy ESR on Fruit-Tree depth 7, objectives 0 and 1, gamma 0.99; "
+            "in brackets the fraction of the exact optimum (1 = optimal)" + ("; a dash: no seed stored yet." if seeds_planned else "."))
+    lines = [markdown_table(head, rows).rstrip("\n"), "", note]
     return "\n".join(lines) + "\n"
 
 

@@ -136,6 +136,11 @@ def test_progress_of_a_stored_run_names_when_it_reached_and_kept_the_optimum():
     assert words(fig3c, [(2500, [0.991]), (5000, [0.999])]) == ("0.9990", "2,500 (and never below after)")
 
 
+def cells(line: str) -> list[str]:
+    """The cells of one Markdown table row, stripped (the tables pad their columns to align them)."""
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
 def test_cli_list_markdown_tables_the_stored_runs(tmp_path, capsys):
     from mocdqn.experiments.store import write_result
 
@@ -145,16 +150,18 @@ def test_cli_list_markdown_tables_the_stored_runs(tmp_path, capsys):
     write_result(tmp_path, eupg, _stored(eupg, [(5000, [0.8074])], wall=342.0))
     assert cli_main(["reproduce", "table1", "--list", "--markdown", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out.strip().splitlines()
-    assert out[:2] == ["| run | steps | final fraction of the exact optimum | every learner >= 0.99 from | wall-clock |",
-                       "|---|---|---|---|---|"]
-    assert out[2:4] == ["| `table1/distributed/seed-1` | 500,000 shared | 1.0000, 1.0000, 1.0000, 1.0000, 1.0000 "
-                        "| 10k (and never below after) | 1,327 s |",
-                        "| `table1/eupg-u1/seed-0` | 1,000,000 | u1 only: 0.8074 | never | 342 s |"]
+    assert cells(out[0]) == ["run", "steps", "final fraction of the exact optimum", "every learner >= 0.99 from",
+                             "wall-clock"]
+    assert set(out[1]) == {"|", "-"} and len(out[1]) == len(out[0])
+    assert [cells(x) for x in out[2:4]] == [
+        ["`table1/distributed/seed-1`", "500,000 shared", "1.0000, 1.0000, 1.0000, 1.0000, 1.0000",
+         "10k (and never below after)", "1,327 s"],
+        ["`table1/eupg-u1/seed-0`", "1,000,000", "u1 only: 0.8074", "never", "342 s"]]
     assert out[5].startswith(f"(2 stored, {len(specs) - 2} to run; about ")
     # and Table 1 as far as it goes: each cell says over how many of the planned seeds it is
     table = out[out.index("Table 1 so far:") + 2:]
-    assert table[2] == "| u1 `max` | 1.0000 | 1.0000 (1.000; 1 of 5 seeds) | 0.8074 (0.807; 1 of 5 seeds) |"
-    assert table[3].startswith("| u2 `min` | 1.0000 | 1.0000 (1.000; 1 of 5 seeds) | - |")
+    assert cells(table[2]) == ["u1 `max`", "1.0000", "1.0000 (1.000; 1 of 5 seeds)", "0.8074 (0.807; 1 of 5 seeds)"]
+    assert cells(table[3])[:4] == ["u2 `min`", "1.0000", "1.0000 (1.000; 1 of 5 seeds)", "-"]
     assert "(5 planned per cell)" in table[-1]
     # the plain listing carries the same words
     assert cli_main(["reproduce", "table1", "--list", "--out", str(tmp_path)]) == 0
@@ -174,7 +181,7 @@ def test_cli_list_markdown_names_a_complete_table1_so(tmp_path, capsys):
     out = capsys.readouterr().out.strip().splitlines()
     assert f"({len(specs)} stored, 0 to run)" in out and "Table 1 so far:" not in out
     table = out[out.index("Table 1:") + 2:]
-    assert table[2] == "| u1 `max` | 1.0000 | 1.0000 (1.000) | 1.0000 (1.000) | 1.0000 (1.000) | 1.0000 (1.000) |"
+    assert cells(table[2]) == ["u1 `max`", "1.0000", "1.0000 (1.000)", "1.0000 (1.000)", "1.0000 (1.000)", "1.0000 (1.000)"]
 
 
 # ------------------------------------------------------------------------------------ small sweeps
@@ -255,14 +262,14 @@ def test_table1_markdown_has_the_exact_optimum_and_fractions(tmp_path):
     run_sweep(specs, tmp_path, jobs=2)
     report(specs, tmp_path)
     table = (tmp_path / "table1" / "table1.md").read_text().splitlines()
-    assert table[0].startswith("| utility | exact optimum | Distributed MO-CDQN (300 steps in all) | MO-CDQN (100 steps)")
+    assert cells(table[0])[:4] == ["utility", "exact optimum", "Distributed MO-CDQN (300 steps in all)", "MO-CDQN (100 steps)"]
     ft2 = mocdqn.make_task("fruit-tree", objectives=(0, 1))
     for i, u in enumerate(TABLE1_UTILITIES, start=1):
         row = next(line for line in table if line.startswith(f"| u{i} "))
-        cells = [c.strip() for c in row.strip("|").split("|")]
+        row_cells = cells(row)
         optimum = exact_optimum(ft2, mocdqn.utility(u, n_objectives=2)).value
-        assert float(cells[1]) == pytest.approx(optimum, abs=5e-5)
-        for cell in cells[2:]:
+        assert float(row_cells[1]) == pytest.approx(optimum, abs=5e-5)
+        for cell in row_cells[2:]:
             value, fraction = cell.split(" (")
             assert float(fraction.rstrip(")")) == pytest.approx(fraction_of_optimum(float(value), optimum),
                                                                 abs=2e-3)
@@ -275,11 +282,11 @@ def test_results_markdown_reports_every_complete_experiment(tmp_path):
     text = (tmp_path / "results.md").read_text()
     assert "## Figure 3a: toy MO-MDP, product" in text and "Table 1" not in text
     rows = [line for line in text.splitlines() if line.startswith("| MO-CDQN") or line.startswith("| NSW-Q")]
-    assert [r.split(" | ")[0] for r in rows] == ["| MO-CDQN", "| NSW-Q-learning"]   # the legend's order
+    assert [cells(r)[0] for r in rows] == ["MO-CDQN", "NSW-Q-learning"]   # the legend's order
     for r in rows:
-        cells = [c.strip() for c in r.strip("|").split("|")]
-        assert cells[2] == "200" and float(cells[4]) == pytest.approx(15.0)
-        assert len(cells[8].split(", ")) == 2                                          # one first action per seed
+        c = cells(r)
+        assert c[2] == "200" and float(c[4]) == pytest.approx(15.0)
+        assert len(c[8].split(", ")) == 2                                   # one first action per seed
 
 
 def test_results_markdown_keeps_experiments_of_earlier_sweeps_into_the_same_folder(tmp_path):
