@@ -18,12 +18,7 @@ environment), ``learn`` (config, network, replay, targets, agent, trainer), ``ex
 walks through the model), ``evaluation``, ``baselines``, ``io`` (files, checkpoints, logs,
 figures), ``training`` (runs), ``experiments`` (the paper's sweeps), ``cli``.
 """
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("mocdqn")
-except PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0.0.0+unknown"
+from .version import __version__  # noqa: F401 - the public version
 
 from .core import Support, SupportError, project  # noqa: E402
 from .envs import Task, TaskError, make_task  # noqa: E402

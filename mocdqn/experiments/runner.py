@@ -38,7 +38,7 @@ import numpy as np
 import torch
 from filelock import FileLock, Timeout
 
-from .. import __version__
+from ..version import __version__
 from ..algorithms import ALGORITHMS
 from ..envs import make_task
 from ..io.files import atomic_write_bytes

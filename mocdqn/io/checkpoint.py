@@ -32,7 +32,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load as st_load
 from safetensors.torch import save as st_save
 
-from .. import __version__
+from ..version import __version__
 from ..core import Support, SupportError
 from ..envs import TaskError, make_task
 from ..learn.agent import Agent, network_dims
