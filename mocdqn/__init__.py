@@ -18,8 +18,6 @@ environment), ``learn`` (config, network, replay, targets, agent, trainer), ``ex
 walks through the model), ``evaluation``, ``baselines``, ``io`` (files, checkpoints, logs,
 figures), ``training`` (runs), ``experiments`` (the paper's sweeps), ``cli``.
 """
-from .version import __version__  # noqa: F401 - the public version
-
 from .core import Support, SupportError, project  # noqa: E402
 from .envs import Task, TaskError, make_task  # noqa: E402
 from .evaluation import evaluate, exact_greedy_esr, greedy_path, total_variation, true_return_distribution  # noqa: E402
@@ -29,6 +27,7 @@ from .learn.agent import Agent, ReturnDistribution  # noqa: E402
 from .learn.config import Config, ConfigError, default_config  # noqa: E402
 from .training import train  # noqa: E402
 from .utilities import Utility, UtilityError, utility  # noqa: E402
+from .version import __version__  # noqa: F401 - the public version
 
 __all__ = ["Agent", "CheckpointError", "Timeline", "load_timeline", "Config", "ConfigError", "ReturnDistribution",
            "Support", "SupportError", "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate",

@@ -38,13 +38,13 @@ import numpy as np
 import torch
 from filelock import FileLock, Timeout
 
-from ..version import __version__
 from ..algorithms import ALGORITHMS
 from ..envs import make_task
 from ..io.files import atomic_write_bytes
 from ..learn.agent import Agent
 from ..training import train_algorithm
 from ..utilities import utility as make_utility
+from ..version import __version__
 from .protocols import BACKENDS, ReproduceError, RunSpec
 from .store import RESULT_VERSION, load_result, write_result
 

@@ -32,7 +32,6 @@ from safetensors import SafetensorError
 from safetensors.torch import load as st_load
 from safetensors.torch import save as st_save
 
-from ..version import __version__
 from ..core import Support, SupportError
 from ..envs import TaskError, make_task
 from ..learn.agent import Agent, network_dims
@@ -40,6 +39,7 @@ from ..learn.config import Config, ConfigError
 from ..learn.network import DistributionNetwork
 from ..utilities import UtilityError
 from ..utilities import utility as make_utility
+from ..version import __version__
 from .files import atomic_write_bytes
 
 FORMAT = "mocdqn-checkpoint"
