@@ -36,7 +36,8 @@ def _as_tuple(name: str, value, d: int | None, cast) -> tuple:
     except (TypeError, ValueError):
         raise SupportError(f"{name}: must be a number or a list of numbers, got {value!r}") from None
     if d is not None and len(out) not in (1, d):
-        raise SupportError(f"{name}: needs 1 or {d} values (one per objective), got {len(out)}")
+        allowed = "1 value" if d == 1 else f"1 or {d} values (one per objective)"
+        raise SupportError(f"{name}: needs {allowed}, got {len(out)}")
     if d is not None and len(out) == 1:
         out = out * d
     return out

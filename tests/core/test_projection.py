@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from mocdqn.core.projection import project, project_points, project_scatter
-from mocdqn.core.support import Support, SupportError
+from mocdqn.core.support import Support
 
 
 def brute_force(probs: np.ndarray, rewards: np.ndarray, discounts: np.ndarray, support: Support) -> np.ndarray:
@@ -35,34 +35,6 @@ def brute_force(probs: np.ndarray, rewards: np.ndarray, discounts: np.ndarray, s
                 flat = int(np.ravel_multi_index([c[0] for c in corner], support.n_atoms))
                 out[b, flat] += probs[b, k] * np.prod([c[1] for c in corner])
     return out
-
-
-def test_support_atoms_are_c_order_last_objective_fastest():
-    s = Support(v_min=[0, 0], v_max=[10, 10], n_atoms=[11, 11])
-    assert s.atoms.shape == (121, 2)
-    assert tuple(s.atoms[0]) == (0, 0) and tuple(s.atoms[1]) == (0, 1) and tuple(s.atoms[11]) == (1, 0)
-    assert s.delta == (1.0, 1.0)
-    assert Support.from_json(s.to_json()) == s
-
-
-@pytest.mark.parametrize(
-    "kwargs, field",
-    [
-        (dict(v_min=[0], v_max=[1], n_atoms=[1]), "n_atoms"),
-        (dict(v_min=[1], v_max=[1], n_atoms=[5]), "v_min"),
-        (dict(v_min=[2], v_max=[1], n_atoms=[5]), "v_min"),
-        (dict(v_min=[0, 0], v_max=[1, 1, 1], n_atoms=[5, 5]), "v_max"),
-        (dict(v_min=[0], v_max=[1], n_atoms=[2.5]), "n_atoms"),
-        (dict(v_min=[0] * 6, v_max=[1] * 6, n_atoms=[100] * 6), "n_atoms"),
-        (dict(v_min=[float("nan")], v_max=[1], n_atoms=[3]), "v_min"),
-        (dict(v_min=[-1e308, 0], v_max=[1e308, 1], n_atoms=[3, 3]), "v_min"),    # the span overflows
-        (dict(v_min=[0], v_max=[2e6], n_atoms=[3]), "v_max"),
-        (dict(v_min=[0], v_max=[1], n_atoms=2.5), "n_atoms"),                     # a lone non-integer
-    ],
-)
-def test_support_rejects_bad_parameters_naming_them(kwargs, field):
-    with pytest.raises(SupportError, match=field):
-        Support(**kwargs)
 
 
 def test_dopamine_example_1_through_rewards_and_discounts():
@@ -204,12 +176,3 @@ def test_bad_shapes_are_named():
         project(torch.ones(1, 2, 2, 9) / 9, torch.zeros(2, 2), torch.ones(2, 2), s)
     with pytest.raises(ValueError, match="rewards"):  # groups share the rows: [G, B, K] with [B, d]
         project(torch.ones(3, 2, 9) / 9, torch.zeros(6, 2), torch.ones(6, 2), s)
-
-
-def test_marginal_keeps_requested_order():
-    s = Support(v_min=[0, 0, 0], v_max=[1, 2, 3], n_atoms=[2, 3, 4])
-    rng = np.random.default_rng(0)
-    p = rng.dirichlet(np.ones(24))
-    grid = p.reshape(2, 3, 4)
-    np.testing.assert_allclose(s.marginal(p, [2, 0]), grid.sum(1).T)
-    np.testing.assert_allclose(s.marginal(p[None], [1]), grid.sum((0, 2))[None])

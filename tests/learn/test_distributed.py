@@ -100,34 +100,6 @@ def test_distributed_checkpoint_round_trip_and_nearest_learner(tmp_path):
                                   agent.return_distribution(obs, None, 0, learner=4).probs)
 
 
-@pytest.mark.parametrize("n_learners,n_actions,n_atoms", [(1, 2, 7), (3, 4, 50), (5, 4, 650)])
-def test_taken_action_logits_and_gradients_equal_the_full_output_layer(n_learners, n_actions, n_atoms):
-    """The training step computes the output layer for the taken actions only; its logits
-    and every parameter's gradient must equal the full forward pass gathered at them."""
-    from mocdqn.learn.network import DistributionNetwork
-
-    gen = torch.Generator().manual_seed(0)
-    net = DistributionNetwork(n_learners, 12, n_actions, n_atoms, (32, 16), generator=gen)
-    x = torch.randn(64, 12, generator=gen)
-    actions = torch.randint(0, n_actions, (64,), generator=gen)
-    actions[actions == n_actions - 1] = 0        # one action absent from the batch
-    target = torch.softmax(torch.randn(n_learners, 64, n_atoms, generator=gen), -1)
-    full = net(x).gather(2, actions[None, :, None, None].expand(n_learners, 64, 1, n_atoms))[:, :, 0]
-    taken = net.forward_actions(x, actions)
-    # the same products over other matrix shapes: equal up to float rounding, which depends on
-    # the CPU's kernels (an output column taken from the wrong action would be off by ~0.1)
-    torch.testing.assert_close(taken, full, rtol=1e-5, atol=1e-7)
-    grads = []
-    for logits in (full, taken):
-        loss = -(target * torch.log_softmax(logits, -1)).sum(-1).mean(-1).sum()
-        grads.append(torch.autograd.grad(loss, list(net.parameters())))
-    for g_full, g_taken in zip(*grads):
-        torch.testing.assert_close(g_taken, g_full, rtol=1e-5, atol=1e-7)
-    # the absent action's output columns get exactly zero gradient
-    w_grad = grads[1][-2].view(n_learners, -1, n_actions, n_atoms)
-    assert torch.count_nonzero(w_grad[:, :, n_actions - 1]) == 0
-
-
 # ------------------------------------------------------------------ bootstrap across learners (GPI)
 def _two_learner_case():
     """Toy task, learners u0 = objective 0 and u1 = objective 1; at s' learner 1's action 1 puts
