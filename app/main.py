@@ -16,7 +16,7 @@ from fastapi.staticfiles import StaticFiles
 import mocdqn
 
 from . import errors
-from .routers import agents, distribution, exports, health, policy, runs, sweep, timeline, view3d
+from .routers import agents, distribution, environments, exports, health, policy, runs, sweep, timeline, view3d
 from .services.decision import DistributionService
 from .services.registry import Registry
 from .services.runs import RunManager
@@ -96,7 +96,7 @@ def create_app(settings: Settings | None = None, *, viser_server=None) -> FastAP
     app.state.viser_port = viser_server.get_port() if viser_server is not None else None
 
     errors.install(app)
-    for router in (health.router, agents.router, distribution.router, policy.router, sweep.router, timeline.router,
+    for router in (health.router, environments.router, agents.router, distribution.router, policy.router, sweep.router, timeline.router,
                    exports.router, runs.router, view3d.router):
         app.include_router(router)
 

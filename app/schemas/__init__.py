@@ -8,6 +8,7 @@ so that 10^4-atom payloads are not validated twice.
 from .agents import AgentInfo, LearnerInfo, LoadRequest, StateRow, StatesResponse, SupportInfo
 from .common import Finite, Strict, UtilityJSON, UtilitySpec
 from .distribution import DecisionPoint, DistributionRequest, DistributionResponse
+from .environments import EnvironmentInfo
 from .health import ClientConfig, Health, UtilityInfo
 from .policy import PolicyRequest, PolicyResponse
 from .runs import RunInfo, RunRequest
@@ -16,6 +17,6 @@ from .timeline import TimelineResponse
 from .view3d import View3DRequest, View3DResponse
 
 __all__ = ["MAX_SWEEP_POINTS", "MAX_SWEEP_VALUES", "AgentInfo", "ClientConfig", "DecisionPoint", "DistributionRequest",
-           "DistributionResponse", "Finite", "Health", "LearnerInfo", "LoadRequest", "PolicyRequest", "PolicyResponse",
+           "DistributionResponse", "EnvironmentInfo", "Finite", "Health", "LearnerInfo", "LoadRequest", "PolicyRequest", "PolicyResponse",
            "RunInfo", "RunRequest", "StateRow", "StatesResponse", "Strict", "SupportInfo", "SweepRequest", "SweepResponse",
            "TimelineResponse", "UtilityInfo", "UtilityJSON", "UtilitySpec", "View3DRequest", "View3DResponse"]

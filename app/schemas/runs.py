@@ -9,7 +9,7 @@ from .common import Finite, Strict, UtilitySpec
 
 
 class RunRequest(Strict):
-    env: str = Field(description="toy, fruit-tree or deep-sea-treasure")
+    env: str = Field(description="an environment of GET /api/environments (its name or an alias)")
     objectives: list[int] | None = None
     map: str | None = None
     utility: UtilitySpec | None = None

@@ -6,10 +6,12 @@ of which registers itself (its Gymnasium ids, its `Environment` for `make_task`)
 - ``deep_sea_treasure/``: MO-Gymnasium's Deep-Sea-Treasure and its maps
 - ``deep_sea_treasure_mocac/``: the MOCAC paper's 12x11 map (``mocdqn/deep-sea-treasure-mocac-v0``)
 
-Adding an environment is adding a folder (an ``__init__.py`` that calls :func:`register`).
+Adding an environment is adding a folder (an ``__init__.py`` that calls :func:`register`): here, or in
+any installed package that names it under the ``mocdqn.environments`` entry points.
 """
 import importlib
 import pkgutil
+from importlib.metadata import entry_points
 
 import gymnasium
 
@@ -19,6 +21,8 @@ from .wrappers import KeepObjectives
 for _folder in pkgutil.iter_modules(__path__):
     if _folder.ispkg:
         importlib.import_module(f"{__name__}.{_folder.name}")
+for _plugin in entry_points(group="mocdqn.environments"):
+    _plugin.load()          # the environment's folder registers itself as it is imported
 
 #: The Gymnasium ids this package registers.
 REGISTERED_IDS = tuple(sorted(env_id for env_id in gymnasium.registry if env_id.startswith("mocdqn/")))

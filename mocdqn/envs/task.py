@@ -85,6 +85,7 @@ class Environment:
         deterministic: every transition has a single outcome (evaluation needs one greedy episode).
         has_action_mask: some states forbid some actions.
         config: tuned MO-CDQN hyper-parameters (``defaults.py``), applied by ``default_config``.
+        default_utility: the utility spec a user is offered first (``defaults.py``).
         label, layout, state_form: what the page draws and says (``layout.py``).
         maps: map name -> anything (a registry other folders may add to); empty: no maps.
         map_aliases: other names of maps; default_map: the map when none is given.
@@ -99,9 +100,19 @@ class Environment:
     layout: Callable[[Task, ModelGraph], dict]
     state_form: Callable[[Task], str]
     aliases: tuple[str, ...] = ()
+    default_utility: str = "product"
     maps: Mapping[str, Any] = field(default_factory=dict)
     map_aliases: Mapping[str, str] = field(default_factory=dict)
     default_map: str | None = None
+
+    def to_json(self) -> dict:
+        """What a client needs to offer this environment (the dashboard's training form)."""
+        m = self.model
+        return {"name": self.name, "aliases": list(self.aliases), "objective_names": list(m.objective_names),
+                "default_objectives": list(m.default_objectives), "any_objectives": m.any_objectives,
+                "action_names": list(m.action_names), "default_gamma": m.default_gamma,
+                "default_horizon": m.default_horizon, "deterministic": self.deterministic,
+                "maps": list(self.maps), "default_map": self.default_map, "default_utility": self.default_utility}
 
 
 _ENVIRONMENTS: dict[str, Environment] = {}

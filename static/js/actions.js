@@ -34,6 +34,7 @@ export function initialState(view) {
     // from the API at start-up
     config: null,
     utilities: [],
+    environments: [], // what a run can train on, as each environment's folder declares it
     agents: [],
     // the view (url.js writes these to the address bar)
     ...view,
@@ -124,8 +125,9 @@ export function createActions(store, api) {
 
   async function init() {
     try {
-      const [config, utilities, agents] = await Promise.all([api.getConfig(), api.getUtilities(), api.getAgents()]);
-      store.set({ config, utilities, agents });
+      const [config, utilities, environments, agents] = await Promise.all([api.getConfig(), api.getUtilities(),
+        api.getEnvironments(), api.getAgents()]);
+      store.set({ config, utilities, environments, agents });
     } catch (error) {
       showError(error, "start-up");
       return;

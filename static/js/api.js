@@ -46,6 +46,7 @@ const enc = encodeURIComponent;
 
 export const getConfig = () => request("GET", "/api/config");
 export const getUtilities = () => request("GET", "/api/utilities");
+export const getEnvironments = () => request("GET", "/api/environments");
 export const getAgents = () => request("GET", "/api/agents");
 export const loadAgent = (path) => request("POST", "/api/agents/load", { path });
 export const getStates = (agentId) => request("GET", `/api/agents/${enc(agentId)}/states`);

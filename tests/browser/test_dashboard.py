@@ -499,9 +499,26 @@ def test_api_errors_are_shown_with_their_detail(page, live_server):
     assert [e for e in page.console_log.errors if "Failed to load resource" not in e] == []
 
 
+def test_the_training_form_offers_what_the_environments_declare(page, live_server):
+    """The form is built from GET /api/environments (no environment is named in the page): each
+    environment's maps, whether it keeps a subset of objectives, the utility it suggests."""
+    open_dashboard(page, live_server)
+    environments = live_server.api("/api/environments")
+    page.wait_for_selector(f"#train-panel[data-environments='{len(environments)}']")
+    assert page.eval_on_selector_all("#train-env option", "os => os.map(o => o.value)") == [e["name"] for e in environments]
+    for env in environments:
+        page.select_option("#train-env", env["name"])
+        assert page.input_value("#train-utility") == env["default_utility"]
+        assert page.is_disabled("#train-map") == (not env["maps"])
+        assert page.eval_on_selector_all("#train-map option", "os => os.map(o => o.textContent)") == env["maps"]
+        assert page.is_disabled("#train-objectives") == (not env["any_objectives"])
+    assert_no_console_errors(page)
+
+
 def test_training_run_streams_progress_and_cancels(page, live_server):
     open_dashboard(page, live_server)
-    page.select_option("#train-env", "dst")
+    page.wait_for_selector("#train-panel[data-environments]")
+    page.select_option("#train-env", "deep-sea-treasure")
     page.fill("#train-utility", "dst-debt:debt=20,deadline=19")
     page.fill("#train-steps", "200000")
     with page.expect_response(lambda r: r.url.endswith("/api/runs") and r.request.method == "POST") as response:

@@ -7,7 +7,7 @@ from .model import DeepSeaTreasureModel
 
 ENVIRONMENT = register(Environment(
     name="deep-sea-treasure", aliases=("dst", "deep_sea_treasure"), model=DeepSeaTreasureModel(),
-    deterministic=True, has_action_mask=False, config=defaults.CONFIG, label=layout.label,
+    deterministic=True, has_action_mask=False, config=defaults.CONFIG, default_utility=defaults.UTILITY, label=layout.label,
     layout=layout.layout, state_form=layout.state_form, maps=MAPS, map_aliases=MAP_ALIASES,
     default_map="default",
 ))

@@ -5,7 +5,7 @@ from .model import DEPTH, FruitTreeModel
 
 ENVIRONMENT = register(Environment(
     name="fruit-tree", aliases=("fruit_tree", "fruittree"), model=FruitTreeModel(), deterministic=True,
-    has_action_mask=False, config=defaults.CONFIG, label=layout.label, layout=layout.layout,
+    has_action_mask=False, config=defaults.CONFIG, default_utility=defaults.UTILITY, label=layout.label, layout=layout.layout,
     state_form=layout.state_form,
 ))
 

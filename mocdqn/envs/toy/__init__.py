@@ -11,7 +11,7 @@ if ENV_ID not in gymnasium.registry:
 
 ENVIRONMENT = register(Environment(
     name="toy", aliases=("toy-momdp",), model=ToyModel(), deterministic=False, has_action_mask=True,
-    config=defaults.CONFIG, label=layout.label, layout=layout.layout, state_form=layout.state_form,
+    config=defaults.CONFIG, default_utility=defaults.UTILITY, label=layout.label, layout=layout.layout, state_form=layout.state_form,
 ))
 
 __all__ = ["ACTION_MASKS", "ENVIRONMENT", "ENV_ID", "ToyMOMDP"]

@@ -1,8 +1,19 @@
 // Training and loading (#train-panel, #load-panel) and the run's live learning curve (#curve-card).
+// The form offers what GET /api/environments lists: no environment is named here.
 import { learningCurveFigure } from "../plots/index.js";
-import { $, drawn, plotButtons, react } from "./dom.js";
+import { $, drawn, option, plotButtons, react } from "./dom.js";
 
-const SUGGESTED_UTILITY = { dst: "dst-debt:debt=20,deadline=19", toy: "product", "fruit-tree": "product" };
+/** The chosen environment's controls: its maps (if any), its objectives (if a subset may be kept), a utility. */
+function applyEnvironment(env, { suggest = true } = {}) {
+  const maps = $("train-map");
+  maps.replaceChildren(...(env?.maps || []).map((m) => option(m === env.default_map ? "" : m, m, m === env.default_map)));
+  maps.disabled = !env?.maps?.length;
+  const objectives = $("train-objectives");
+  objectives.disabled = !env?.any_objectives;
+  objectives.placeholder = env ? `e.g. ${env.default_objectives.join(",")} of ${env.objective_names.join(", ")}` : "";
+  if (!env?.any_objectives) objectives.value = "";
+  if (env && suggest) $("train-utility").value = env.default_utility;
+}
 
 function parseObjectives(text) {
   const trimmed = text.trim();
@@ -17,8 +28,8 @@ function runBody() {
   const env = $("train-env").value;
   return {
     env,
-    objectives: env === "fruit-tree" ? parseObjectives($("train-objectives").value) : null,
-    map: env === "dst" && $("train-map").value ? $("train-map").value : null,
+    objectives: $("train-objectives").disabled ? null : parseObjectives($("train-objectives").value),
+    map: !$("train-map").disabled && $("train-map").value ? $("train-map").value : null,
     utility: isFamily || !spec ? null : spec,
     utilities: null,
     family: isFamily ? spec : null,
@@ -30,6 +41,15 @@ function runBody() {
 
 export function mountRuns(store, actions) {
   const curve = $("curve-plot");
+
+  store.subscribe(["environments"], ({ environments }) => {
+    const select = $("train-env");
+    const first = environments.find((e) => e.maps.length) || environments[0];  // one with maps: the paper's DST
+    select.replaceChildren(...environments.map((e) => option(e.name, e.aliases.length ? `${e.name} (${e.aliases[0]})` : e.name,
+      e === first)));
+    applyEnvironment(first, { suggest: false });
+    $("train-panel").dataset.environments = String(environments.length);
+  });
 
   store.subscribe(["run"], ({ run }, _changed, rev) => {
     if (!run) return null;
@@ -60,13 +80,8 @@ export function mountRuns(store, actions) {
   });
   $("train-cancel").addEventListener("click", () => actions.cancelRun());
   $("train-env").addEventListener("change", (e) => {
-    // Only DST has maps and only Fruit-Tree a choice of objectives; suggest a utility that fits.
-    const env = e.target.value;
-    $("train-map").disabled = env !== "dst";
-    $("train-objectives").disabled = env !== "fruit-tree";
-    $("train-utility").value = SUGGESTED_UTILITY[env];
+    applyEnvironment(store.get("environments").find((env) => env.name === e.target.value));
   });
-  $("train-objectives").disabled = $("train-env").value !== "fruit-tree";
   $("load-form").addEventListener("submit", (event) => {
     event.preventDefault();
     actions.loadCheckpoint($("load-path").value.trim());
