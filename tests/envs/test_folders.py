@@ -211,12 +211,12 @@ def test_a_new_environment_is_one_folder(tmp_path):
         from fastapi.testclient import TestClient
         from app.main import create_app
         from app.settings import Settings
-        with TestClient(create_app(Settings(checkpoints_dir=%r, agents_dir=%r))) as c:
+        with TestClient(create_app(Settings(checkpoints_dir={ckpt!r}, agents_dir={agents!r}))) as c:
             envs = c.get("/api/environments").json()
             states = c.post("/api/agents/load", json={"path": "run"}).json()
             listing = c.get("/api/agents/" + states["id"] + "/states").json()
-            print(json.dumps({"envs": envs, "listing": listing}))
-    ''' % (str(tmp_path), str(tmp_path / "none")))
+            print(json.dumps({{"envs": envs, "listing": listing}}))
+    ''').format(ckpt=str(tmp_path), agents=str(tmp_path / "none"))
     api = subprocess.run([sys.executable, "-c", probe], env={**env, "PYTHONPATH": f"{site}:{REPO}"}, cwd=REPO,
                          capture_output=True, text=True, timeout=300)
     assert api.returncode == 0, api.stderr
