@@ -213,7 +213,7 @@ def test_a_new_environment_is_one_folder(tmp_path):
         from app.settings import Settings
         with TestClient(create_app(Settings(checkpoints_dir={ckpt!r}, agents_dir={agents!r}))) as c:
             envs = c.get("/api/environments").json()
-            states = c.post("/api/agents/load", json={"path": "run"}).json()
+            states = c.post("/api/agents/load", json={{"path": "run"}}).json()
             listing = c.get("/api/agents/" + states["id"] + "/states").json()
             print(json.dumps({{"envs": envs, "listing": listing}}))
     ''').format(ckpt=str(tmp_path), agents=str(tmp_path / "none"))
