@@ -15,7 +15,7 @@ Modes:
              state is a miss, later ones hit); p50/p95 over all requests, and over first visits only.
              "1st" is the very first request with the edited utility: it solves the exact oracle
              and walks the greedy rollouts of every listed state in one batch (see
-             app.services.distribution.prefetch_decisions); it is in the p50/p95 too
+             app.services.decision.prefetch_decisions); it is in the p50/p95 too
   drag       a slider being dragged: every request a new parameter value (DST deadline
              15.00, 15.02, ...; Fruit-Tree GGI weights), at the start state, caches cold for each
              value (a new utility every time: the oracle re-solves, the greedy rollout is re-walked)

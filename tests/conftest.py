@@ -13,3 +13,18 @@ def viser_server():
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     yield server
     server.stop()
+
+
+#: Test files that keep both cores busy on their own (process pools, Ray, long training runs). They run
+#: one after the other on one xdist worker while the other workers take the rest, file by file: run
+#: beside each other they would only slow each other down (Ray, starved, is the first to crawl).
+CPU_BOUND = ("tests/test_learning.py", "tests/experiments/test_reproduce_ray.py", "tests/experiments/test_reproduce.py",
+             "tests/baselines/test_baselines.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """``--dist loadgroup``: a test file is a group (its module fixtures are built once), the CPU-bound
+    files one group together."""
+    for item in items:
+        path = item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group("cpu-bound" if path in CPU_BOUND else path))

@@ -6,7 +6,7 @@ Layout::
     DIR/weights-<steps>.safetensors      online network (and target network, for resuming)
     DIR/trainer-<steps>.safetensors      optional: optimiser moments, replay rows and RNG state, so
                                          that ``mocdqn train --resume`` continues the run
-    DIR/metrics.jsonl, DIR/eval.csv      training logs (see mocdqn.metrics)
+    DIR/metrics.jsonl, DIR/eval.csv      training logs (see mocdqn.io.metrics)
     DIR/timeline.safetensors             snapshots of the learned distributions at the start state
                                          during training (see :class:`Timeline`)
 
@@ -61,7 +61,7 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
          trainer_state: tuple[dict[str, torch.Tensor], dict] | None = None) -> Path:
     """Save ``agent`` (and optionally the target network and the trainer's state) to ``directory``.
 
-    Returns the config path. ``trainer_state`` is :meth:`mocdqn.training.Trainer.state`.
+    Returns the config path. ``trainer_state`` is :meth:`mocdqn.learn.trainer.Trainer.state`.
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,4 @@
-"""app.services.distribution: the oracle cache returns what a fresh oracle computes, and is reused."""
+"""app.services.decision and app.services.caches: the oracle cache returns what a fresh oracle computes, and is reused."""
 from __future__ import annotations
 
 import json
