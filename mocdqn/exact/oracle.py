@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from ..envs import Task
-from .walks import accrued_key
+from .walks import accrued_key, most_probable
 
 Utility = Callable[[torch.Tensor], torch.Tensor]  # u(returns [..., d]) -> [...], batched
 _NodeKey = tuple[Hashable, tuple[float, ...], int]  # (state, rounded accrued return, t)
@@ -115,7 +115,7 @@ class Oracle:
         while True:
             action = _argmax(self._q_best[key])
             children = self._edges[key][action]
-            prob, ends, child, reward = max(children, key=lambda c: c[0])  # max() keeps the first of ties
+            prob, ends, child, reward = most_probable(children)
             steps.append(Step(state=key[0], action=action, reward=reward, accrued=self._acc[key], t=key[2]))
             if ends:
                 final = self._leaf_acc[child]

@@ -42,7 +42,8 @@ def point_key(state, accrued, t: int) -> tuple:
 
 
 def most_probable(outcomes: Sequence[Transition]) -> Transition:
-    """The successor a path follows: the most probable outcome (ties: the first)."""
+    """The successor a path follows: the most probable outcome (ties: the first). Any tuples whose first
+    entry is the probability will do (the model's transitions, the oracle's edges)."""
     return max(outcomes, key=lambda o: o[0])
 
 
