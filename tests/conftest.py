@@ -1,6 +1,8 @@
 """Fixtures shared by the dashboard's test suites (tests/app, tests/reliability)."""
 from __future__ import annotations
 
+import os
+
 import pytest
 
 
@@ -20,6 +22,13 @@ def viser_server():
 #: beside each other they would only slow each other down (Ray, starved, is the first to crawl).
 CPU_BOUND = ("tests/test_learning.py", "tests/experiments/test_reproduce_ray.py", "tests/experiments/test_reproduce.py",
              "tests/baselines/test_baselines.py")
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``--numprocesses=auto``: one worker more than the cores (at most 4, ``--maxprocesses``). Many tests
+    wait (on a subprocess, a server, a browser) while another one computes, and the extra worker fills
+    that time."""
+    return (os.cpu_count() or 1) + 1
 
 
 def pytest_collection_modifyitems(config, items):

@@ -397,7 +397,7 @@ def test_sigusr1_drains_the_reproduce_command(tmp_path):
 
     out = tmp_path / "out"
     exe = Path(sys.executable).with_name("mocdqn")
-    proc = subprocess.Popen([str(exe), "reproduce", "fig3a", "--quick", "--jobs", "2", "--out", str(out)],
+    proc = subprocess.Popen([str(exe), "reproduce", "fig3a", "--quick", "--seeds", "1", "--jobs", "2", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
     lines = []
@@ -421,7 +421,7 @@ def test_sigusr1_drains_the_reproduce_command(tmp_path):
     assert 1 <= len(done) <= 3, text
     stored = list((out / "runs" / "fig3a").rglob("*.json"))
     assert len(stored) == len(done)
-    planned = len(plan("fig3a", quick=True))
+    planned = len(plan("fig3a", quick=True, seeds=1))
     assert f"drained: {planned - len(done)} run(s) not started" in text
 
 

@@ -16,7 +16,7 @@ def test_stacked_linear_is_m_independent_affine_maps():
         torch.testing.assert_close(out[m], x[m] @ layer.weight[m] + layer.bias[m])
         torch.testing.assert_close(layer(x[m], learner=m), out[m])
     # nn.Linear's initialisation bound, per learner
-    assert float(layer.weight.abs().max()) <= 1 / 5 ** 0.5
+    assert float(layer.weight.detach().abs().max()) <= 1 / 5 ** 0.5
 
 
 def test_shapes_and_one_learner_equals_its_slice_of_all():
