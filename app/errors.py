@@ -46,7 +46,7 @@ def from_library(error: Exception, field: str | None = None) -> Invalid:
             f = f"{base}.params.{param.group(1)}"
         else:
             f = base
-        return Invalid(f, f"{f}: {message}")
+        return Invalid(f, message if message.startswith(f"{f}:") else f"{f}: {message}")
     return Invalid(field or field_of(message), message)
 
 

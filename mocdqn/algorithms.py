@@ -64,12 +64,17 @@ def gather_utilities(items: Sequence[tuple[str, str, Any]], n_objectives: int, *
             raise FieldError(field, str(e)) from None
         out.extend(found)
         if len(out) > max_learners:
-            raise FieldError(field.split(".")[0], f"{field.split('.')[0]}: a run trains at most {max_learners} learners "
-                                                  f"(utility, utilities and family together), got {len(out)}")
+            raise too_many_learners(field.split(".")[0], len(out), max_learners)
     if len(set(out)) != len(out):
         raise FieldError(duplicates_field, f"{duplicates_field}: the same utility is given twice; every learner "
                                            f"needs its own")
     return out
+
+
+def too_many_learners(field: str, n: int, max_learners: int = MAX_FAMILY) -> FieldError:
+    """The refusal of ``n`` learners, more than a run trains, given through ``field``."""
+    return FieldError(field, f"{field}: a run trains at most {max_learners} learners (utility, utilities and family "
+                             f"together), got {n}")
 
 
 class FieldError(UtilityError):

@@ -49,6 +49,11 @@ def utility_key(utility: mocdqn.Utility) -> str:
     return json.dumps(utility.to_json(), sort_keys=True)
 
 
+def _recipe(task: mocdqn.Task) -> str:
+    """A task as a cache key: its recipe as JSON, keys sorted."""
+    return json.dumps(task.to_json(), sort_keys=True)
+
+
 def not_solvable(utility: mocdqn.Utility, error: Exception | None) -> Invalid:
     """A utility that is NaN (or infinite) on some reachable return has no exact ESR optimum to show."""
     why = f" ({type(error).__name__}: {error})" if error is not None else ""
@@ -66,12 +71,12 @@ class OracleCache:
         self.oracles = LRU(oracles)
         self._guard = threading.Lock()
 
-    def _oracle(self, task: mocdqn.Task, ukey: str) -> tuple[Oracle, threading.Lock]:
-        key = (json.dumps(task.to_json(), sort_keys=True), ukey)
+    def _oracle(self, recipe: str, ukey: str) -> tuple[Oracle, threading.Lock]:
+        key = (recipe, ukey)
         with self._guard:
             hit = self.oracles.get(key)
             if hit is None:
-                own = mocdqn.make_task(**task.to_json())    # its own Task: the oracle steps its model env
+                own = mocdqn.make_task(**json.loads(recipe))    # its own Task: the oracle steps its model env
                 hit = (Oracle(own, mocdqn.utility(json.loads(ukey), n_objectives=own.n_objectives)), threading.Lock())
                 self.oracles.put(key, hit)
             return hit
@@ -79,7 +84,7 @@ class OracleCache:
     def action_values(self, task: mocdqn.Task, utility: mocdqn.Utility, state, accrued, t: int) -> np.ndarray:
         """float64 [A]: the exact ESR of each action, then acting optimally (the oracle's memo is shared
         with `optimum`, so states the start's solve reached cost a look-up)."""
-        oracle, lock = self._oracle(task, utility_key(utility))
+        oracle, lock = self._oracle(_recipe(task), utility_key(utility))
         with lock:
             try:
                 return oracle.action_values(tuple(state), list(map(float, accrued)), int(t))
@@ -87,12 +92,12 @@ class OracleCache:
                 raise not_solvable(utility, e) from None
 
     def optimum(self, task: mocdqn.Task, utility: mocdqn.Utility, state, accrued, t: int) -> Optimum:
-        ukey = utility_key(utility)
-        key = (json.dumps(task.to_json(), sort_keys=True), ukey, tuple(state), accrued_key(accrued), int(t))
+        recipe, ukey = _recipe(task), utility_key(utility)
+        key = (recipe, ukey, tuple(state), accrued_key(accrued), int(t))
         hit = self.results.get(key)
         if hit is not None:
             return hit
-        oracle, lock = self._oracle(task, ukey)
+        oracle, lock = self._oracle(recipe, ukey)
         with lock:
             try:
                 opt = oracle.optimum(tuple(state), list(map(float, accrued)), int(t))

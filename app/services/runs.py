@@ -113,7 +113,7 @@ def build_spec(req: dict, max_steps: int) -> dict:
     d = task.n_objectives
     listed = req.get("utilities") or []
     if len(listed) > MAX_FAMILY:        # before parsing them: a 1 MB body holds 100,000 utilities
-        raise _too_many_learners("utilities", len(listed))
+        raise from_library(algorithms.too_many_learners("utilities", len(listed)), "utilities")
     items = ([("utility", "utility", req["utility"])] if req.get("utility") is not None else []) + \
         [(f"utilities.{k}", "utility", u) for k, u in enumerate(listed)] + \
         ([("family", "family", req["family"])] if req.get("family") else [])
@@ -157,11 +157,6 @@ def build_spec(req: dict, max_steps: int) -> dict:
             "seed": int(req.get("seed") or 0), "utilities": [u.to_json() for u in utilities],
             "algorithm": algo, "support": support,
             "config": config}
-
-
-def _too_many_learners(field: str, n: int) -> Invalid:
-    return Invalid(field, f"{field}: a run trains at most {MAX_FAMILY} learners (utility, utilities and "
-                                f"family together), got {n}")
 
 
 class RunManager:

@@ -86,7 +86,6 @@ class Oracle:
         self.utility = utility
         self.decimals = decimals
         self._discounts: dict[int, tuple[float, ...]] = {}
-        self._model: dict[tuple[Hashable, int], tuple[tuple[float, Hashable, tuple[float, ...], bool], ...]] = {}
         self._acc: dict[_NodeKey, tuple[float, ...]] = {}
         self._edges: dict[_NodeKey, tuple[tuple[_Child, ...], ...]] = {}  # per action
         self._q_best = _Table(array=True)    # node -> float64 [n_actions]
@@ -168,14 +167,6 @@ class Oracle:
         if t not in self._discounts:
             self._discounts[t] = tuple(g**t for g in self.task.gamma)
         return self._discounts[t]
-
-    def _outcomes(self, state: Hashable, action: int):
-        key = (state, action)
-        if key not in self._model:
-            self._model[key] = tuple(
-                (p, s2, tuple(float(x) for x in r), term) for p, s2, r, term in self.task.transitions(state, action)
-            )
-        return self._model[key]
 
     def _root(self, state: Any, accrued: Sequence[float] | None, t: int) -> _NodeKey:
         task = self.task

@@ -147,3 +147,15 @@ def test_unknown_run(runs_client, client_error):
     client_error(runs_client.get("/api/runs/nope"), "run", 404)
     client_error(runs_client.delete("/api/runs/nope"), "run", 404)
     client_error(runs_client.get("/api/runs/nope/events"), "run", 404)
+
+
+@pytest.mark.parametrize("body,detail", [
+    ({**TOY, "utility": None, "utilities": ["product", "product"]},
+     "utilities: the same utility is given twice; every learner needs its own"),
+    ({**TOY, "utilities": [f"expr:r0 + {i}" for i in range(64)]},
+     "utilities: a run trains at most 64 learners (utility, utilities and family together), got 65"),
+    ({**TOY, "utility": None, "utilities": ["product"] * 65},
+     "utilities: a run trains at most 64 learners (utility, utilities and family together), got 65"),
+])
+def test_refusals_of_the_learners_name_their_field_once(runs_client, client_error, body, detail):
+    assert client_error(runs_client.post("/api/runs", json=body), "utilities", 422)["detail"] == detail
