@@ -69,13 +69,14 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
               support: Support | None = None, out: str | Path | None = None, tensorboard: bool = False,
               progress: bool = False, algorithm: str | None = None, should_stop: Callable[[], bool] | None = None,
               on_eval: Callable[[int, list[Evaluation]], None] | None = None, resumable: bool = False,
-              resume: bool = False) -> TrainResult:
+              resume: bool = False, on_progress: Callable[[int], None] | None = None) -> TrainResult:
     """Train, log and checkpoint: the CLI's and the dashboard's entry point.
 
     With ``out``, metrics go to ``out/metrics.jsonl`` and ``out/eval.csv`` and a checkpoint
     is written at every evaluation and at the end (atomically). ``should_stop`` is polled
-    after every step; when it returns True the run saves a checkpoint and returns with
-    ``interrupted=True``.
+    after every pass of the training loop (up to ``config.n_envs`` environment steps); when it
+    returns True the run saves a checkpoint and returns with ``interrupted=True``.
+    ``on_progress(step)`` is called after every pass with the environment steps done.
 
     ``resumable``: every checkpoint also holds the trainer's state (:meth:`Trainer.state`).
     ``resume``: if ``out`` holds such a checkpoint of the same run (task, utilities, support,
@@ -104,17 +105,20 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     bar = None
     if progress:
         bar = tqdm(total=steps, initial=start, unit="step", dynamic_ncols=True, desc=f"{agent.algorithm} {task.name}")
-    state = {"last_eval": "", "loss": float("nan")}
+    state = {"last_eval": "", "loss": float("nan"), "step": start}
     t0 = time.perf_counter()
 
     def on_step(step: int, tr: Trainer) -> None:
+        before, state["step"] = state["step"], step
         if bar is not None:
-            bar.update(1)
-            if step % 100 == 0:
+            bar.update(step - before)
+            if step // 100 > before // 100:
                 if tr.last_stats is not None:
                     state["loss"] = float(tr.last_stats.loss.mean())
                 bar.set_postfix_str(f"ep {tr.episodes} loss {state['loss']:.3f} eps {tr.epsilon(step):.2f}{state['last_eval']}")
-        if logger is not None and step % 1000 == 0 and tr.last_stats is not None:
+        if on_progress is not None:
+            on_progress(step)
+        if logger is not None and step // 1000 > before // 1000 and tr.last_stats is not None:
             logger.log(step, {"losses/cross_entropy": float(tr.last_stats.loss.mean()),
                               "losses/grad_norm": float(tr.last_stats.grad_norm.mean()),
                               "charts/epsilon": tr.epsilon(step), "charts/episodes": tr.episodes,

@@ -41,12 +41,15 @@ def main(spec: dict, out: str, stop, queue) -> None:
         support = Support(**spec["support"]) if spec.get("support") else None
         total = int(spec["steps"])
         every = max(1, total // 100)
-        count = {"n": 0}
+        last = {"n": 0}
+
+        def on_progress(step: int) -> None:
+            # about every 1 % of the budget (the loop moves up to n_envs steps at a time), and the end
+            if step // every > last["n"] // every or step == total:
+                queue.put(("progress", {"steps_done": step, "steps_total": total}))
+            last["n"] = step
 
         def should_stop() -> bool:
-            count["n"] += 1
-            if count["n"] % every == 0 or count["n"] == total:
-                queue.put(("progress", {"steps_done": count["n"], "steps_total": total}))
             return stop.is_set()
 
         def on_eval(step: int, evals) -> None:
@@ -54,7 +57,7 @@ def main(spec: dict, out: str, stop, queue) -> None:
 
         result = train_run(task, utilities, steps=total, seed=int(spec.get("seed", 0)), config=config,
                            support=support, out=out, algorithm=spec.get("algorithm"),
-                           should_stop=should_stop, on_eval=on_eval)
+                           should_stop=should_stop, on_eval=on_eval, on_progress=on_progress)
         queue.put(("done", {"interrupted": bool(result.interrupted), "steps": int(result.agent.steps)}))
     except BaseException as e:  # the server must learn why; the process ends anyway
         queue.put(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"))

@@ -49,6 +49,43 @@ def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Sup
     return w.to(dtype)
 
 
+@functools.lru_cache(maxsize=64)
+def _grid(support: Support, device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Every axis's atoms padded to the longest axis, ``[d, n_max]`` (with 0), and per axis ``v_min``,
+    ``v_max``, ``delta`` and the last atom's index ``[d]``, in float64."""
+    n_max = max(support.n_atoms)
+    z = torch.zeros((support.n_objectives, n_max), dtype=torch.float64, device=device)
+    for j, (lo, hi, n) in enumerate(zip(support.v_min, support.v_max, support.n_atoms)):
+        z[j, :n] = _axis_atoms(lo, hi, n, device)
+    as_t = lambda v: torch.tensor(v, dtype=torch.float64, device=device)  # noqa: E731
+    last = torch.tensor([n - 1 for n in support.n_atoms], dtype=torch.long, device=device)
+    return z, as_t(support.v_min), as_t(support.v_max), as_t(support.delta), last
+
+
+def axis_kernels(rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:
+    """Every objective's projection matrices at once: ``W [B, d, n_max (target), n_max (source)]``.
+
+    ``W[:, j, :n_j, :n_j]`` equals :func:`axis_kernel` of objective j. The hat kernel puts a source
+    atom's mass on two neighbouring targets only, so the matrices are built as two taps per source
+    (the lower target ``floor(b)`` gets ``1 - frac(b)``, the upper one ``frac(b)``, with
+    ``b = (clip(r + gamma z) - V_MIN) / delta`` in float64, so that a target on an atom splits as
+    exactly (1, 0)) scattered into zeros: the ``n^2``-sized matrices are written once, not computed.
+    """
+    z, lo, hi, dz, last = _grid(support, rewards.device)
+    B, d = rewards.shape
+    n_max = z.shape[1]
+    tz = rewards.double()[:, :, None] + discounts.double()[:, :, None] * z[None]
+    b = (torch.minimum(torch.maximum(tz, lo[None, :, None]), hi[None, :, None]) - lo[None, :, None]) / dz[None, :, None]
+    lower = b.floor().clamp_(min=0).long()
+    lower = torch.minimum(lower, last[None, :, None])                       # [B, d, n_src]
+    upper = torch.minimum(lower + 1, last[None, :, None])
+    frac = (b - lower.double()).clamp_(0.0, 1.0)
+    w = torch.zeros(B, d, n_max, n_max, dtype=rewards.dtype, device=rewards.device)
+    w.scatter_add_(2, lower[:, :, None, :], (1.0 - frac).to(rewards.dtype)[:, :, None, :])
+    w.scatter_add_(2, upper[:, :, None, :], frac.to(rewards.dtype)[:, :, None, :])
+    return w
+
+
 def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:
     """Project ``r + discount * Z`` onto ``support`` (exact multilinear split).
 
@@ -79,26 +116,27 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
         raise ValueError(f"probs: expected {support.n_total} atoms per row (support {support.n_atoms}), got {K}")
     if rewards.shape != (B, d) or discounts.shape != (B, d):
         raise ValueError(f"rewards/discounts: expected shape ({B}, {d}), got {tuple(rewards.shape)} and {tuple(discounts.shape)}")
-    rewards = rewards.to(probs.dtype)
-    discounts = discounts.to(probs.dtype)
     n = support.n_atoms
+    kernels = axis_kernels(rewards.to(probs.dtype), discounts.to(probs.dtype), support)   # [B, d, n_max, n_max]
     # rows first: [B, G, K], so that the groups are one more leading axis of each row's grid
     p = probs.reshape(G, B, K).transpose(0, 1) if G > 1 else probs.reshape(B, K)
+    pre = G
     for j in range(d):
-        w = axis_kernel(rewards[:, j], discounts[:, j], support, j)      # [B, n_j, n_j]
-        pre = G
-        for m in n[:j]:
-            pre *= m
+        w = kernels[:, j, :n[j], :n[j]]                                   # [B, n_tgt, n_src]
         post = K * G // (pre * n[j])
         if post == 1:
-            # last axis: [B, pre, n_src] @ [B, n_src, n_tgt]
-            p = torch.bmm(p.reshape(B, pre, n[j]), w.transpose(1, 2))
+            # last axis: [B, pre, n_src] @ [B, n_src, n_tgt] (the kernel made contiguous: a transposed
+            # operand costs the product more than the small copy)
+            p = torch.bmm(p.reshape(B, pre, n[j]), w.transpose(1, 2).contiguous())
         elif pre == 1:
             # first axis: [B, n_tgt, n_src] @ [B, n_src, post]
-            p = torch.bmm(w, p.reshape(B, n[j], post))
+            p = torch.bmm(w.contiguous(), p.reshape(B, n[j], post))
         else:
-            # middle axis: einsum picks a permute + bmm (a broadcast matmul would expand w)
-            p = torch.einsum("bts,bpsq->bptq", w, p.reshape(B, pre, n[j], post))
+            # middle axis: moved to the front (one copy), [B, n_tgt, n_src] @ [B, n_src, pre * post], and
+            # back as a view (the next axis's reshape makes it contiguous); cheaper than einsum's plan
+            front = p.reshape(B, pre, n[j], post).transpose(1, 2).reshape(B, n[j], pre * post)
+            p = torch.bmm(w.contiguous(), front).view(B, n[j], pre, post).transpose(1, 2)
+        pre *= n[j]
     if G > 1:
         return p.reshape(B, G, K).transpose(0, 1).reshape(probs.shape)
     return p.reshape(probs.shape)

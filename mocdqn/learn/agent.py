@@ -21,7 +21,7 @@ import torch
 
 from .. import algorithms
 from ..core import Support
-from ..utilities import Utility, evaluate_many
+from ..utilities import Utility, UtilityStack, evaluate_many
 from ..utilities import utility as make_utility
 from .config import Config
 from .network import DistributionNetwork
@@ -36,10 +36,24 @@ def translated_atoms(atoms: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor
         ``[B, K, d]``.
     """
     scale = gamma[None, :] ** t.to(gamma.dtype)[:, None]          # [B, d]
-    return accrued[:, None, :] + scale[:, None, :] * atoms[None, :, :]
+    # computed objective-major, [B, d, K], and returned as a [B, K, d] view: an element-wise pass
+    # whose innermost axis has d = 2 or 3 entries runs about ten times slower than one over K atoms,
+    # and the utility kernels read each objective as a contiguous [B, K] slice
+    atoms_by_objective = atoms.t()                                 # [d, K] (contiguous for an agent's atoms)
+    return (accrued[:, :, None] + scale[:, :, None] * atoms_by_objective[None]).transpose(1, 2)
 
 
-def expected_utilities(probs: torch.Tensor, returns: torch.Tensor, utilities: Sequence[Utility]) -> torch.Tensor:
+def atom_utilities(utilities: Sequence[Utility] | UtilityStack, atoms: torch.Tensor, accrued: torch.Tensor,
+                   t: torch.Tensor, gamma: torch.Tensor) -> torch.Tensor:
+    """Every learner's utility of every episode return ``G_acc + gamma^t z``: ``[M, B, K]``.
+
+    (Evaluating each distinct ``(G_acc, t)`` of a batch once and gathering was measured too: finding
+    the distinct rows costs more than the utility passes it saves at these sizes.)
+    """
+    return evaluate_many(utilities, translated_atoms(atoms, accrued, t, gamma))
+
+
+def expected_utilities(probs: torch.Tensor, returns: torch.Tensor, utilities: Sequence[Utility] | UtilityStack) -> torch.Tensor:
     """Expected utility per learner and action.
 
     Args:
@@ -162,6 +176,9 @@ class Agent:
         self.task = task
         self.support = support
         self.utilities = tuple(make_utility(u, n_objectives=task.n_objectives) for u in utilities)
+        #: every learner's utility as one batched evaluation (its parameter tensors built once)
+        self.utility_stack = UtilityStack(self.utilities)
+        self._learner_stacks = tuple(UtilityStack([u]) for u in self.utilities)
         self.config = config
         self.seed = seed
         self.steps = steps
@@ -173,7 +190,8 @@ class Agent:
         if network is None:
             network = DistributionNetwork(**dims, generator=torch.Generator().manual_seed(seed))
         self.network = network
-        self.atoms = support.atoms_tensor(torch.float32)
+        # [K, d], stored objective-major (see translated_atoms)
+        self.atoms = support.atoms_tensor(torch.float32).t().contiguous().t()
         self.gamma = torch.tensor(task.gamma, dtype=torch.float32)
         # accrued returns enter the network on the scale of the grid
         self.return_scale = torch.tensor(
@@ -260,11 +278,11 @@ class Agent:
         t_t = torch.as_tensor(np.asarray(t))
         with torch.no_grad():
             p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy()), learner)
-            ret = translated_atoms(self.atoms, accrued_t, t_t, self.gamma)
-            if learner is None:
-                q = expected_utilities(p, ret, utilities or self.utilities)
-            else:
-                q = expected_utilities(p[None], ret, utilities or [self.utilities[learner]])[0]
+            stack = utilities or (self.utility_stack if learner is None else self._learner_stacks[learner])
+            u = atom_utilities(stack, self.atoms, accrued_t, t_t, self.gamma).to(p.dtype)       # [M, B, K]
+            q = torch.einsum("mbak,mbk->mba", p if learner is None else p[None], u)
+            if learner is not None:
+                q = q[0]
             return mask_illegal(q, self.legal(obs))
 
     def return_distribution(self, obs, accrued=None, t: int = 0, utility=None, learner: int | None = None) -> ReturnDistribution:

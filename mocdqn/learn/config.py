@@ -36,10 +36,14 @@ class Config:
     """Replay capacity (transitions, each stored once and shared by every learner)."""
     learning_starts: Whole(0) = 1_000
     """Environment steps collected before the first gradient step."""
+    n_envs: Whole(1, 256) = 8
+    """Environments stepped in lockstep, their actions chosen by one batched forward pass (they share the replay; every step counts toward the budget, train_frequency and the schedules)."""
     train_frequency: Whole(1) = 1
     """Environment steps between gradient steps."""
     gradient_steps: Whole(1) = 1
     """Gradient steps each time training happens."""
+    overlap_targets: Annotated[bool, Field(strict=True)] = True
+    """Compute the next gradient step's batch and targets in a second thread while this step's backward pass runs (that batch is drawn, and the target network read, one gradient step earlier; the same numbers on any machine); off for n_step > 1 and double_dqn, whose targets read what the step changes."""
     bootstrap_from: Literal["own", "all"] = "own"
     """Whose continuation a learner's target bootstraps from: "own" (the paper: its own greedy action under its own utility) or "all" (generalised policy improvement across the learners: the action and the learner whose learned distribution at s' scores best under this learner's utility, so a learner takes over another's better continuation; with one learner the same as "own")."""
     n_step: Whole(1, 32) = 1

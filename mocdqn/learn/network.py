@@ -114,11 +114,16 @@ class _TakenActionLayer(torch.autograd.Function):
         h, weight = ctx.saved_tensors
         K = ctx.K
         grad_h = torch.empty_like(h)
-        grad_w = torch.zeros_like(weight)
-        grad_b = torch.zeros(weight.shape[0], 1, weight.shape[2], dtype=weight.dtype)
+        grad_w = torch.empty_like(weight)
+        grad_b = torch.empty(weight.shape[0], 1, weight.shape[2], dtype=weight.dtype)
         start = 0
         for a, n in enumerate(ctx.counts):
-            if n:
+            if not n:
+                # an action absent from the batch: its block gets no gradient (zeroed here only)
+                cols = slice(a * K, (a + 1) * K)
+                grad_w[:, :, cols] = 0.0
+                grad_b[:, :, cols] = 0.0
+            else:
                 cols = slice(a * K, (a + 1) * K)
                 rows = slice(start, start + n)
                 g = grad_out[:, rows]

@@ -53,13 +53,19 @@ class ReplayBuffer:
         # the stream of stored transitions does not continue after row i although the episode did
         # not end there (a resumed run starts a new episode): multi-step chains stop at such rows
         self.cut = np.zeros(capacity, dtype=bool)
+        # rows from row i to the next transition of its stream (its environment's next step), 0 while
+        # none is stored: several environments stepped in lockstep interleave their rows
+        self.next_offset = np.zeros(capacity, dtype=np.int64)
+        self._pending: dict[int, int] = {}   # stream -> its last row, while its episode goes on
         self.size = 0
         self.position = 0
 
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs, accrued, t: int, action: int, reward, next_obs, done: bool, terminated: bool | None = None) -> None:
+    def add(self, obs, accrued, t: int, action: int, reward, next_obs, done: bool, terminated: bool | None = None,
+            stream: int = 0) -> None:
+        """One transition of ``stream`` (an environment's index when several are stepped together)."""
         i = self.position
         self.obs[i] = obs
         self.accrued[i] = accrued
@@ -69,16 +75,45 @@ class ReplayBuffer:
         self.next_obs[i] = next_obs
         self.dones[i] = float(done)
         self.terminated[i] = bool(done if terminated is None else terminated)
-        self.cut[i] = False
+        self._link(np.array([i]), [stream], [bool(done)])
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def mark_cut(self) -> None:
-        """The next row added does not continue the last one's episode (see :attr:`cut`)."""
-        if self.size:
-            self.cut[(self.position - 1) % self.capacity] = True
+    def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams) -> None:
+        """Transitions of several streams at once, in the given order (one row each)."""
+        n = len(actions)
+        rows = (self.position + np.arange(n)) % self.capacity
+        self.obs[rows] = obs
+        self.accrued[rows] = accrued
+        self.t[rows] = t
+        self.actions[rows] = actions
+        self.rewards[rows] = rewards
+        self.next_obs[rows] = next_obs
+        self.dones[rows] = np.asarray(dones, dtype=np.float32)
+        self.terminated[rows] = terminated
+        self._link(rows, streams, [bool(x) for x in dones])
+        self.position = int((self.position + n) % self.capacity)
+        self.size = min(self.size + n, self.capacity)
 
-    _ARRAYS = ("obs", "next_obs", "accrued", "t", "actions", "rewards", "dones", "terminated", "cut")
+    def _link(self, rows: np.ndarray, streams, dones) -> None:
+        self.cut[rows] = False
+        self.next_offset[rows] = 0
+        for row, stream, done in zip(rows.tolist(), streams, dones):
+            prev = self._pending.pop(int(stream), None)
+            if prev is not None:
+                self.next_offset[prev] = (row - prev) % self.capacity
+            if not done:
+                self._pending[int(stream)] = row
+
+    def mark_cut(self) -> None:
+        """The next rows added do not continue the episodes in progress (see :attr:`cut`)."""
+        for row in self._pending.values():
+            self.cut[row] = True
+        if not self._pending and self.size:
+            self.cut[(self.position - 1) % self.capacity] = True
+        self._pending.clear()
+
+    _ARRAYS = ("obs", "next_obs", "accrued", "t", "actions", "rewards", "dones", "terminated", "cut", "next_offset")
 
     def state(self) -> tuple[dict[str, np.ndarray], dict]:
         """The stored rows (arrays, for safetensors) and the counters (JSON), for resuming."""
@@ -99,7 +134,10 @@ class ReplayBuffer:
             if a is None or a.shape != (n, *own.shape[1:]):
                 raise ValueError(f"replay.{k}: expected shape {(n, *own.shape[1:])}, got {None if a is None else a.shape}")
             own[:n] = a
+        if np.any(self.next_offset[:n] < 0) or np.any(self.next_offset[:n] >= max(1, self.capacity)):
+            raise ValueError(f"replay.next_offset: offsets must be in 0..{self.capacity - 1}")
         self.size, self.position = n, position
+        self._pending.clear()
 
     def sample(self, batch_size: int, rng: np.random.Generator, relabel_fraction: float = 0.0,
                idx: np.ndarray | None = None, weights: np.ndarray | None = None) -> Batch:
@@ -152,6 +190,12 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         i = self.position
         super().add(*args, **kwargs)
         self._set(np.array([i]), np.array([self.max_priority ** self.alpha]))
+
+    def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams) -> None:
+        start = self.position
+        super().add_batch(obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams)
+        rows = np.unique((start + np.arange(len(actions))) % self.capacity)
+        self._set(rows, np.full(len(rows), self.max_priority ** self.alpha))
 
     def draw(self, batch_size: int, rng: np.random.Generator, beta: float) -> tuple[np.ndarray, np.ndarray]:
         """Rows (one per equal slice of the total priority) and their importance weights."""

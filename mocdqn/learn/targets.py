@@ -15,8 +15,7 @@ import numpy as np
 import torch
 
 from ..core import project
-from ..utilities import evaluate_many
-from .agent import Agent, mask_illegal, translated_atoms
+from .agent import Agent, atom_utilities, mask_illegal
 from .replay import Batch, ReplayBuffer
 
 
@@ -43,7 +42,7 @@ def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: tor
              legal: torch.Tensor | None, across_learners: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`bootstrap_choice` and each learner's own greedy action ``[M, B]``, from one utility evaluation."""
     M, B, A, K = p_select.shape
-    u = evaluate_many(agent.utilities, translated_atoms(agent.atoms, accrued, t, agent.gamma)).to(p_select.dtype)  # [M, B, K]
+    u = atom_utilities(agent.utility_stack, agent.atoms, accrued, t, agent.gamma).to(p_select.dtype)  # [M, B, K]
     if not across_learners:
         q = torch.einsum("mbak,mbk->mba", p_select, u)
         if legal is not None:
@@ -93,7 +92,8 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     r"""Multi-step categorical targets ``[M, B, K]``, each learner's cut at its own greedy policy.
 
     From the sampled transition ``(s_0, a_0, r_0, s_1)`` the chain follows the stored
-    transitions of the same episode, ``(s_k, a_k, r_k, s_{k+1})``, carrying the (possibly
+    transitions of the same episode (row to row by :attr:`ReplayBuffer.next_offset`, since the
+    environments stepped together interleave their rows), ``(s_k, a_k, r_k, s_{k+1})``, carrying the (possibly
     relabelled) conditioning along: ``G_k = G_{k-1} + gamma^(t_{k-1}) r_{k-1}``,
     ``t_k = t_0 + k``, the episode ending where the environment terminated or ``t_k + 1``
     reaches the horizon. For learner m the chain stops at the first ``k >= 1`` where the
@@ -111,6 +111,8 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     cap = replay.capacity
     # rows written after row i (the chain must not run into older or unwritten rows)
     newer = (replay.position - 1 - batch.indices) % cap
+    row = np.asarray(batch.indices, dtype=np.int64)
+    travelled = np.zeros(B, dtype=np.int64)                                      # rows from row i to s_k's row
     obs_seq, acc_seq, t_seq, a_seq, avail_seq = [], [], [], [], []
     acc = torch.as_tensor(batch.accrued, dtype=torch.float32)
     t = torch.as_tensor(batch.t)
@@ -128,9 +130,13 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
         t_seq.append(t)
         if k == n:
             break
-        idx = (batch.indices + k) % cap
-        alive = alive & torch.as_tensor(k <= newer)                               # and its transition is stored
-        alive = alive & ~torch.as_tensor(replay.cut[(batch.indices + k - 1) % cap])  # and continues the stream
+        # the next transition of the same environment's stream (several streams interleave their rows)
+        step_to = replay.next_offset[row]
+        travelled = travelled + step_to
+        alive = alive & torch.as_tensor((step_to > 0) & (travelled <= newer))     # and its transition is stored
+        alive = alive & ~torch.as_tensor(replay.cut[row])                         # and continues the stream
+        row = np.where(step_to > 0, (row + step_to) % cap, row)
+        idx = row
         avail_seq.append(alive)
         a_seq.append(torch.as_tensor(replay.actions[idx]))
         reward = torch.as_tensor(replay.rewards[idx])

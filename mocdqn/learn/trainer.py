@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,6 +23,7 @@ import numpy as np
 import torch
 
 from ..core import Support
+from ..core.runtime import tune_allocator
 from .agent import Agent, softmax_policy
 from .config import Config
 from .replay import Batch, PrioritizedReplayBuffer, ReplayBuffer
@@ -53,28 +55,36 @@ class Trainer:
         self._params = list(agent.network.parameters())
         self._target_params = list(self.target.parameters())
         self.optimizer = torch.optim.Adam(self._params, lr=self.config.learning_rate, fused=True)
-        self.env = agent.task.make_env()
-        obs, _ = self.env.reset(seed=seed)
-        self.obs_shape = np.asarray(obs).shape
+        tune_allocator()
+        self.n_envs = self.config.n_envs
+        self.envs = [agent.task.make_env() for _ in range(self.n_envs)]
+        first = [self.envs[i].reset(seed=seed + 7_919 * i)[0] for i in range(self.n_envs)]
+        self.obs_shape = np.asarray(first[0]).shape
         if self.config.prioritized_replay > 0:
             self.replay = PrioritizedReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives,
                                                   agent.task.horizon, alpha=self.config.prioritized_replay)
         else:
             self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives, agent.task.horizon)
         self.gamma_np = np.asarray(agent.task.gamma, dtype=np.float64)
-        self._obs = obs
-        self._accrued = np.zeros(agent.task.n_objectives)
-        self._t = 0
-        self._repeat_action, self._repeat_left = 0, 0   # an ongoing temporally-extended exploration
+        d = agent.task.n_objectives
+        # the state of every environment's episode in progress
+        self._obs = np.stack([np.asarray(o, dtype=np.float32) for o in first])        # [N, *obs_shape]
+        self._accrued = np.zeros((self.n_envs, d))                                    # [N, d]
+        self._t = np.zeros(self.n_envs, dtype=np.int64)                               # [N]
+        # an ongoing temporally-extended exploration per environment
+        self._repeat_action = np.zeros(self.n_envs, dtype=np.int64)
+        self._repeat_left = np.zeros(self.n_envs, dtype=np.int64)
         self.episodes = 0
         self.gradient_steps = 0
         self.total_steps = 1  # set by run(); used by the exploration schedule
         self.last_stats: UpdateStats | None = None
-        # The loss needs only the taken actions' logits. With several learners and more than two
-        # actions the output layer runs for those alone; otherwise grouping the batch by action
-        # costs more than it saves (benchmarks/update_cost.py: DST family 1.13x, DST with one
-        # learner 0.95x, Fruit-Tree 0.9x).
-        self.taken_action_logits = agent.task.n_actions > 2 and agent.n_learners > 1
+        self._pool: ThreadPoolExecutor | None = None        # the second thread of update_overlapped
+        self._ahead: tuple[Batch, torch.Tensor] | None = None
+        # The loss needs only the taken actions' logits: with more than two actions the output layer
+        # runs for those alone; with two, grouping the batch by action costs about what it saves
+        # (forward and backward of the network, ms: Fruit-Tree 1.83 taken / 1.76 all, Table 1's five
+        # learners 2.00 / 1.77, DST 2.11 / 2.69, the DST family 7.87 / 11.63)
+        self.taken_action_logits = agent.task.n_actions > 2
 
     # ------------------------------------------------------------- behaviour
     def epsilon(self, step: int) -> float:
@@ -85,87 +95,167 @@ class Trainer:
         frac = min(1.0, step / span)
         return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
 
-    def behaviour_action(self, step: int) -> tuple[int, int | None]:
-        """Each learner proposes an action from its ESR softmax policy mixed with epsilon-uniform
-        exploration; one proposal is picked at random (Alg. 1, lines 10-15).
+    @property
+    def env(self):
+        """The first environment (of :attr:`envs`)."""
+        return self.envs[0]
 
-        Returns ``(action, learner whose proposal it is)`` (learner None for an exploratory
-        action). Picking a random learner's ``(1 - eps) softmax_m + eps uniform`` proposal is
-        the same draw as "with probability eps explore uniformly, else pick a learner m
-        uniformly and sample from softmax_m", which is how it is computed: the proposals of
-        the learners that are not picked never influence the step, so they are not computed
-        (one learner's forward pass and utility per step instead of M). With
-        ``exploration_duration > 1`` an exploratory action is repeated for a zeta-distributed
-        number of steps (temporally-extended epsilon, Dabney et al. 2021), which reaches far
-        corners of grid worlds that a random walk does not.
+    def behaviour_actions(self, step: int, count: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The behaviour actions of the first ``count`` environments (default: all), one batched
+        forward pass for them all.
+
+        Per environment, each learner proposes an action from its ESR softmax policy mixed with
+        epsilon-uniform exploration; one proposal is picked at random (Alg. 1, lines 10-15).
+        Picking a random learner's ``(1 - eps) softmax_m + eps uniform`` proposal is the same draw
+        as "with probability eps explore uniformly, else pick a learner m uniformly and sample from
+        softmax_m", which is how it is computed: the proposals of the learners that are not picked
+        never influence the step, so only the picked learner's expected utilities are used. With
+        ``exploration_duration > 1`` an exploratory action is repeated for a zeta-distributed number
+        of steps (temporally-extended epsilon, Dabney et al. 2021), which reaches far corners of
+        grid worlds that a random walk does not.
+
+        Returns ``(actions [count], learner [count])``, learner -1 for an exploratory action.
         """
-        agent = self.agent
-        obs = np.asarray(self._obs)[None]
-        legal = np.flatnonzero(agent.task.legal_actions(obs)[0])
-        if self._repeat_left > 0 and self._repeat_action in legal:
-            self._repeat_left -= 1
-            return self._repeat_action, None
-        self._repeat_left = 0
-        if self.rng.random() < self.epsilon(step):
-            a = int(self.rng.choice(legal))
-            if self.config.exploration_duration > 1.0:
-                n = int(min(self.rng.zipf(self.config.exploration_duration), agent.task.horizon))
-                self._repeat_action, self._repeat_left = a, n - 1
-            return a, None
-        m = int(self.rng.integers(agent.n_learners))
-        q = agent.scores(obs, self._accrued[None], np.array([self._t]), learner=m)[0]          # [A]
-        pi = softmax_policy(q.double(), self.config.temperature, 0.0).numpy()
-        a = int(min((pi.cumsum() < self.rng.random()).sum(), agent.task.n_actions - 1))
-        return a, m
+        agent, cfg = self.agent, self.config
+        n = self.n_envs if count is None else count
+        obs = self._obs[:n]
+        legal = agent.task.legal_actions(obs)                                           # [n, A] bool
+        actions = np.zeros(n, dtype=np.int64)
+        learners = np.full(n, -1, dtype=np.int64)
+        eps = self.epsilon(step)
+        greedy_rows = []
+        for i in range(n):
+            ok = np.flatnonzero(legal[i])
+            if self._repeat_left[i] > 0 and self._repeat_action[i] in ok:
+                self._repeat_left[i] -= 1
+                actions[i] = self._repeat_action[i]
+                continue
+            self._repeat_left[i] = 0
+            if self.rng.random() < eps:
+                a = int(self.rng.choice(ok))
+                if cfg.exploration_duration > 1.0:
+                    k = int(min(self.rng.zipf(cfg.exploration_duration), agent.task.horizon))
+                    self._repeat_action[i], self._repeat_left[i] = a, k - 1
+                actions[i] = a
+                continue
+            learners[i] = int(self.rng.integers(agent.n_learners))
+            greedy_rows.append(i)
+        if greedy_rows:
+            rows = np.asarray(greedy_rows)
+            q = agent.scores(obs[rows], self._accrued[rows], self._t[rows])                 # [M, g, A]
+            q = q[torch.as_tensor(learners[rows]), torch.arange(len(rows))]                 # [g, A]
+            pi = softmax_policy(q.double(), cfg.temperature, 0.0).numpy()
+            draws = self.rng.random(len(rows))
+            chosen = np.minimum((pi.cumsum(1) < draws[:, None]).sum(1), agent.task.n_actions - 1)
+            actions[rows] = chosen
+        return actions, learners
 
-    def env_step(self, step: int) -> dict | None:
-        """One environment step; returns episode info when an episode ends."""
-        a, _ = self.behaviour_action(step)
-        next_obs, r, terminated, truncated, _ = self.env.step(a)
-        r = np.asarray(r, dtype=np.float64)
-        done = bool(terminated or truncated)
-        self.replay.add(self._obs, self._accrued, self._t, a, r, next_obs, done, terminated=bool(terminated))
-        self._accrued = self._accrued + self.gamma_np ** self._t * r
-        self._t += 1
-        info = None
-        if done:
+    def behaviour_action(self, step: int) -> tuple[int, int | None]:
+        """The first environment's behaviour action and the learner whose proposal it is (None: exploratory)."""
+        actions, learners = self.behaviour_actions(step, 1)
+        return int(actions[0]), (None if learners[0] < 0 else int(learners[0]))
+
+    def env_step(self, step: int, count: int | None = None) -> list[dict]:
+        """One step of the first ``count`` environments (default: all), in lockstep; their transitions go
+        into the replay in environment order. Returns the info of every episode that ended."""
+        n = self.n_envs if count is None else count
+        actions, _ = self.behaviour_actions(step, n)
+        d = self.agent.task.n_objectives
+        next_obs = np.empty((n, *self.obs_shape), dtype=np.float32)
+        rewards = np.empty((n, d))
+        terminated = np.zeros(n, dtype=bool)
+        dones = np.zeros(n, dtype=bool)
+        for i in range(n):
+            o, r, term, trunc, _ = self.envs[i].step(int(actions[i]))
+            next_obs[i] = o
+            rewards[i] = r
+            terminated[i] = bool(term)
+            dones[i] = bool(term or trunc)
+        self.replay.add_batch(self._obs[:n], self._accrued[:n], self._t[:n], actions, rewards, next_obs, dones,
+                              terminated, np.arange(n))
+        self._accrued[:n] += self.gamma_np[None, :] ** self._t[:n, None] * rewards
+        self._t[:n] += 1
+        self._obs[:n] = next_obs
+        infos = []
+        for i in np.flatnonzero(dones).tolist():
             self.episodes += 1
-            info = {"episode": self.episodes, "return": self._accrued.copy(), "length": self._t}
-            self._obs, _ = self.env.reset()
-            self._accrued = np.zeros_like(self._accrued)
-            self._t = 0
-            self._repeat_left = 0
-        else:
-            self._obs = next_obs
-        return info
+            infos.append({"episode": self.episodes, "return": self._accrued[i].copy(), "length": int(self._t[i]),
+                          "env": i})
+            self._obs[i] = np.asarray(self.envs[i].reset()[0], dtype=np.float32)
+            self._accrued[i] = 0.0
+            self._t[i] = 0
+            self._repeat_left[i] = 0
+        return infos
 
     # --------------------------------------------------------------- update
-    def update(self, batch: Batch) -> UpdateStats:
-        """Algorithm 3 for all M learners at once on one shared batch."""
+    def targets(self, batch: Batch) -> torch.Tensor:
+        """The projected Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6), from the target network."""
         agent, cfg = self.agent, self.config
-        x = agent.features(batch.obs, batch.accrued, batch.t)
         with torch.no_grad():
             if cfg.n_step > 1:
-                target = nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
-                                       self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all")
-            else:
-                gamma = agent.gamma
-                t = torch.as_tensor(batch.t)
-                rewards = torch.as_tensor(batch.rewards)
-                dones = torch.as_tensor(batch.dones)
-                next_accrued = torch.as_tensor(batch.accrued) + gamma[None, :] ** t.float()[:, None] * rewards
-                x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
-                p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
-                p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
-                legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
-                _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
-                                                across_learners=cfg.bootstrap_from == "all")
+                return nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
+                                     self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all")
+            gamma = agent.gamma
+            t = torch.as_tensor(batch.t)
+            rewards = torch.as_tensor(batch.rewards)
+            dones = torch.as_tensor(batch.dones)
+            next_accrued = torch.as_tensor(batch.accrued) + gamma[None, :] ** t.float()[:, None] * rewards
+            x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
+            p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
+            p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
+            legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
+            _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
+                                            across_learners=cfg.bootstrap_from == "all")
+            return target
+
+    @property
+    def overlapping(self) -> bool:
+        """Whether :meth:`run` computes the next batch's targets in a second thread during a gradient step
+        (``config.overlap_targets``, and targets that read neither the online network nor later replay rows)."""
+        cfg = self.config
+        return cfg.overlap_targets and cfg.n_step == 1 and not cfg.double_dqn
+
+    def update_overlapped(self, step: int) -> UpdateStats:
+        """One gradient step of :meth:`run` with the next one's targets computed meanwhile in a second thread.
+
+        The batch of the next gradient step is drawn now and its targets computed from the target
+        network as it is now, while this step's forward, backward and Adam run on the online network
+        (which the targets do not read); the soft target update waits for them. So each gradient step
+        uses a batch drawn, and a target network soft-updated, one gradient step earlier than
+        :meth:`update` would: the same numbers on any machine and any number of cores, the two halves
+        of a step on two cores.
+        """
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mocdqn-targets")
+        if self._ahead is None:
+            first = self.sample(step)
+            self._ahead = (first, self.targets(first))
+        batch, target = self._ahead
+        following = self.sample(step)
+        future = self._pool.submit(self.targets, following)
+        try:
+            stats = self._learn(batch, target, soft_update=False)
+        finally:
+            self._ahead = (following, future.result())
+        self._soft_update(self.config.tau)
+        return stats
+
+    def update(self, batch: Batch) -> UpdateStats:
+        """Algorithm 3 for all M learners at once on one shared batch."""
+        return self._learn(batch, self.targets(batch))
+
+    def _learn(self, batch: Batch, target: torch.Tensor, soft_update: bool = True) -> UpdateStats:
+        """The cross-entropy step towards ``target`` (and, unless told not to, the soft target update)."""
+        agent, cfg = self.agent, self.config
+        x = agent.features(batch.obs, batch.accrued, batch.t)
         a = torch.as_tensor(batch.actions)
         if self.taken_action_logits:
             logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]
         else:
             logits = agent.network(x)                                                 # [M, B, A, K]
-            logits_a = logits.gather(2, a[None, :, None, None].expand(*logits.shape[:2], 1, logits.shape[-1]))[:, :, 0]
+            M, B, A, K = logits.shape
+            # rows b * A + a_b of the [M, B * A, K] logits (index_select: its gradient is a row-wise add)
+            logits_a = logits.reshape(M, B * A, K).index_select(1, torch.arange(B) * A + a)
         ce = -(target * torch.log_softmax(logits_a, dim=-1)).sum(-1)                 # [M, B]
         if batch.weights is not None:
             loss_per = (ce * torch.as_tensor(batch.weights)).mean(-1)                 # [M]
@@ -177,7 +267,8 @@ class Trainer:
         loss_per.sum().backward()
         norms = self._clip_per_learner(cfg.max_grad_norm)
         self.optimizer.step()
-        self._soft_update(cfg.tau)
+        if soft_update:
+            self._soft_update(cfg.tau)
         self.gradient_steps += 1
         return UpdateStats(loss_per.detach().numpy(), norms)
 
@@ -203,8 +294,10 @@ class Trainer:
     def _clip_per_learner(self, max_norm: float) -> np.ndarray:
         """Clip each learner's gradient norm on its own (a global norm would couple the learners)."""
         grads = [p.grad for p in self._params]
-        sq = torch.stack([g.reshape(g.shape[0], -1).pow(2).sum(1) for g in grads]).sum(0)  # [M]
-        norms = sq.sqrt()
+        M = grads[0].shape[0]
+        # one fused reduction per parameter (no squared copy of the gradient)
+        norms = torch.linalg.vector_norm(
+            torch.stack([torch.linalg.vector_norm(g.reshape(M, -1), dim=1) for g in grads]), dim=0)  # [M]
         if bool((norms > max_norm).any()):
             scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
             for g in grads:
@@ -278,11 +371,12 @@ class Trainer:
         self.rng.bit_generator.state = meta["numpy_rng"]
         self.episodes = int(meta.get("episodes", 0))
         self.gradient_steps = int(meta.get("gradient_steps", 0))
-        # a new episode, from an environment seeded by the step so that a resume is reproducible
-        self._obs, _ = self.env.reset(seed=self.seed + 1_000_003 * (step + 1))
-        self._accrued = np.zeros(self.agent.task.n_objectives)
-        self._t = 0
-        self._repeat_action, self._repeat_left = 0, 0
+        # new episodes, from environments seeded by the step so that a resume is reproducible
+        for i, env in enumerate(self.envs):
+            self._obs[i] = np.asarray(env.reset(seed=self.seed + 1_000_003 * (step + 1) + 7_919 * i)[0], dtype=np.float32)
+        self._accrued[:] = 0.0
+        self._t[:] = 0
+        self._repeat_action[:], self._repeat_left[:] = 0, 0
 
     # ----------------------------------------------------------------- loop
     def run(self, steps: int, *, on_step: Callable[[int, Trainer], None] | None = None,
@@ -290,27 +384,47 @@ class Trainer:
             on_episode: Callable[[int, dict], None] | None = None, start: int = 0,
             evaluate_at_end: bool = True) -> list[Any]:
         """Train for ``steps`` environment steps (counting from ``start``); every ``eval_every`` steps (and
-        at the end) call the ``evaluate`` callback, if any, and ``on_eval`` with what it returned."""
+        at the end) call the ``evaluate`` callback, if any, and ``on_eval`` with what it returned.
+
+        The ``n_envs`` environments step in lockstep, so one pass of the loop is up to ``n_envs``
+        environment steps (fewer where that lands exactly on an evaluation or the end); after it,
+        one gradient step per ``train_frequency`` environment steps that passed (``gradient_steps``
+        each time), as with one environment. ``on_step(step, trainer)`` is called after every pass
+        with the environment steps so far.
+        """
         cfg = self.config
         self.total_steps = start + steps
+        end = start + steps
         last: list[Any] = []
-        for step in range(start + 1, start + steps + 1):
-            info = self.env_step(step)
-            if info is not None and on_episode is not None:
-                on_episode(step, info)
-            if step > cfg.learning_starts and step % cfg.train_frequency == 0:
+        step = start
+        while step < end:
+            # up to n_envs steps, stopping at the next evaluation and at the end
+            next_eval = (step // cfg.eval_every + 1) * cfg.eval_every
+            count = min(self.n_envs, end - step, next_eval - step) if self.evaluate is not None else min(self.n_envs, end - step)
+            infos = self.env_step(step + 1, count)
+            before, step = step, step + count
+            if on_episode is not None:
+                for info in infos:
+                    on_episode(step, info)
+            updates = _multiples(max(before, cfg.learning_starts), step, cfg.train_frequency)
+            if updates:
                 self._set_learning_rate(step)
-                for _ in range(cfg.gradient_steps):
-                    self.last_stats = self.update(self.sample(step))
+                for _ in range(updates * cfg.gradient_steps):
+                    self.last_stats = self.update_overlapped(step) if self.overlapping else self.update(self.sample(step))
             self.agent.steps = step
             if on_step is not None:
                 on_step(step, self)
-            final = step == start + steps
+            final = step == end
             if self.evaluate is not None and (step % cfg.eval_every == 0 or (final and evaluate_at_end)):
                 last = self.evaluate(self.agent)
                 if on_eval is not None:
                     on_eval(step, last, self)
         return last
+
+
+def _multiples(after: int, upto: int, every: int) -> int:
+    """How many multiples of ``every`` lie in ``(after, upto]``."""
+    return max(0, upto // every - after // every)
 
 
 def new_agent(task, utilities: Sequence, config: Config, support: Support | None = None, seed: int = 0,

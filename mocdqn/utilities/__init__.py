@@ -28,7 +28,7 @@ from .expr import ALLOWED_FUNCTIONS, ExprError
 from .params import ParamSpec, Threshold, UtilityError
 from .registry import PARAMS_SCHEMA, UTILITY_NAMES, describe_utilities, schema
 from .spec import MAX_FAMILY
-from .utility import Utility, evaluate_many, expand_family, utility
+from .utility import Utility, UtilityStack, evaluate_many, expand_family, utility
 
 __all__ = [
     "ALLOWED_FUNCTIONS",
@@ -42,6 +42,7 @@ __all__ = [
     "UtilityError",
     "describe_utilities",
     "evaluate_many",
+    "UtilityStack",
     "expand_family",
     "schema",
     "utility",

@@ -39,9 +39,31 @@ def weighted(returns: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     return (returns * w).sum(dim=-1)
 
 
+def sorted_objectives(returns: torch.Tensor) -> list[torch.Tensor]:
+    """The objectives of ``returns [..., d]`` in ascending order, as d tensors ``[...]``.
+
+    Up to 8 objectives by an odd-even transposition network of element-wise minima and maxima over
+    the objectives' slices (``torch.sort`` along a short last axis is many times slower); beyond
+    that, ``torch.sort``.
+    """
+    d = returns.shape[-1]
+    if d > 8:
+        return list(returns.sort(dim=-1).values.unbind(-1))
+    cols = list(returns.unbind(-1))
+    for rnd in range(d):
+        for j in range(rnd % 2, d - 1, 2):
+            cols[j], cols[j + 1] = torch.minimum(cols[j], cols[j + 1]), torch.maximum(cols[j], cols[j + 1])
+    return cols
+
+
 def ggi(returns: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     """returns [..., d], w [d] -> [...]: sum_j w_j sort_asc(r)_j (w_0 weighs the worst objective)."""
-    return (returns.sort(dim=-1).values * w).sum(dim=-1)
+    w = torch.as_tensor(w, dtype=returns.dtype, device=returns.device)
+    total = None
+    for j, col in enumerate(sorted_objectives(returns)):
+        term = w[..., j] * col
+        total = term if total is None else total + term
+    return total
 
 
 def ideal_distance(returns: torch.Tensor, w: torch.Tensor, ideal: torch.Tensor) -> torch.Tensor:

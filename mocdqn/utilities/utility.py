@@ -328,32 +328,65 @@ def expand_family(spec: str, n_objectives: int | None = None) -> list[Utility]:
     return out
 
 
-def evaluate_many(utilities: Sequence[Utility], returns: torch.Tensor) -> torch.Tensor:
-    """``[u_m(returns) for m]`` stacked: ``returns [..., d] -> [M, ...]``.
+class UtilityStack:
+    """Several utilities evaluated together: ``stack(returns [..., d]) -> [M, ...]``.
 
-    Utilities of one built-in family are evaluated in a single broadcast call of its kernel with
-    their parameters stacked along a leading learner axis (a family sweep of M deadlines costs
-    one kernel call, not M); only ``expr`` utilities are evaluated one by one.
+    Utilities of one built-in family are evaluated in a single broadcast call of its kernel with their
+    parameters stacked along a leading learner axis (a family sweep of M deadlines costs one kernel call,
+    not M); only ``expr`` utilities are evaluated one by one. The stacked parameter tensors are built once
+    per dtype, device and batch rank and kept, so that a training step pays for no Python-side tensor
+    construction.
     """
-    M = len(utilities)
-    lead = returns.ndim - 1
-    d = returns.shape[-1]
-    out: list[torch.Tensor | None] = [None] * M
-    groups: dict[str, list[int]] = {}
-    for m, u in enumerate(utilities):
-        groups.setdefault(u.name if u._definition.kernel is not None else f"#{m}", []).append(m)
-    for members in groups.values():
-        kernel = utilities[members[0]]._definition.kernel
-        if kernel is None or not kernel.params:
-            value = utilities[members[0]](returns)
-            for m in members:
-                out[m] = value
-            continue
-        args = []
-        for name in kernel.params:
-            t = returns.new_tensor([utilities[m]._kernel_params(d)[name] for m in members])   # [G] or [G, d]
-            args.append(t.reshape((len(members),) + (1,) * lead + ((d,) if t.ndim == 2 else ())))
-        stacked = kernel.fn(returns.unsqueeze(0), *args)            # [G, ...]
-        for i, m in enumerate(members):
-            out[m] = stacked[i]
-    return torch.stack(out)  # type: ignore[arg-type]
+
+    __slots__ = ("utilities", "_groups", "_params", "_single")
+
+    def __init__(self, utilities: Sequence[Utility]):
+        self.utilities = tuple(utilities)
+        groups: dict[str, list[int]] = {}
+        for m, u in enumerate(self.utilities):
+            groups.setdefault(u.name if u._definition.kernel is not None else f"#{m}", []).append(m)
+        self._groups = [tuple(g) for g in groups.values()]
+        # one group holding every utility in order: the kernel's output is the answer, no restacking
+        self._single = len(self._groups) == 1 and self._groups[0] == tuple(range(len(self.utilities)))
+        self._params: dict[tuple, list[torch.Tensor]] = {}
+
+    def __len__(self) -> int:
+        return len(self.utilities)
+
+    def _args(self, members: tuple[int, ...], returns: torch.Tensor) -> list[torch.Tensor]:
+        lead, d = returns.ndim - 1, returns.shape[-1]
+        key = (members, returns.dtype, returns.device, lead, d)
+        args = self._params.get(key)
+        if args is None:
+            kernel = self.utilities[members[0]]._definition.kernel
+            args = []
+            for name in kernel.params:
+                t = returns.new_tensor([self.utilities[m]._kernel_params(d)[name] for m in members])  # [G] or [G, d]
+                args.append(t.reshape((len(members),) + (1,) * lead + ((d,) if t.ndim == 2 else ())))
+            self._params[key] = args
+        return args
+
+    def __call__(self, returns: torch.Tensor) -> torch.Tensor:
+        out: list[torch.Tensor | None] = [None] * len(self.utilities)
+        for members in self._groups:
+            kernel = self.utilities[members[0]]._definition.kernel
+            if kernel is None or not kernel.params:
+                value = self.utilities[members[0]](returns)
+                if self._single:
+                    return value.unsqueeze(0).expand(len(members), *value.shape)
+                for m in members:
+                    out[m] = value
+                continue
+            stacked = kernel.fn(returns.unsqueeze(0), *self._args(members, returns))   # [G, ...]
+            if self._single:
+                return stacked
+            for i, m in enumerate(members):
+                out[m] = stacked[i]
+        return torch.stack(out)  # type: ignore[arg-type]
+
+
+def evaluate_many(utilities: Sequence[Utility] | UtilityStack, returns: torch.Tensor) -> torch.Tensor:
+    """``[u_m(returns) for m]`` stacked: ``returns [..., d] -> [M, ...]`` (see :class:`UtilityStack`, which
+    keeps its parameter tensors between calls)."""
+    stack = utilities if isinstance(utilities, UtilityStack) else UtilityStack(utilities)
+    return stack(returns)

@@ -21,18 +21,21 @@ def walk(utilities, steps: int, seed: int = 0, n_step: int = 3) -> Trainer:
     cfg = mocdqn.default_config(task.name, n_step=n_step, relabel_fraction=0.0)
     tr = Trainer(new_agent(task, utilities, cfg, seed=seed), seed=seed)
     rng = np.random.default_rng(seed)
+    env = task.make_env()
+    obs, _ = env.reset(seed=seed)
+    acc, t = np.zeros(2), 0
     for _ in range(steps):
         # mostly right and down, so episodes reach treasures, sometimes the learner's own choice
-        a = tr.agent.act(tr._obs, tr._accrued, tr._t) if rng.random() < 0.4 else int(rng.choice([1, 1, 3]))
-        nxt, r, term, trunc, _ = tr.env.step(a)
+        a = tr.agent.act(obs, acc, t) if rng.random() < 0.4 else int(rng.choice([1, 1, 3]))
+        nxt, r, term, trunc, _ = env.step(a)
         r = np.asarray(r, dtype=np.float64)
-        tr.replay.add(tr._obs, tr._accrued, tr._t, a, r, nxt, bool(term or trunc), terminated=bool(term))
-        tr._accrued = tr._accrued + r
-        tr._t += 1
-        tr._obs = nxt
+        tr.replay.add(obs, acc, t, a, r, nxt, bool(term or trunc), terminated=bool(term))
+        acc = acc + r
+        t += 1
+        obs = nxt
         if term or trunc:
-            tr._obs, _ = tr.env.reset()
-            tr._accrued, tr._t = np.zeros(2), 0
+            obs, _ = env.reset()
+            acc, t = np.zeros(2), 0
     return tr
 
 

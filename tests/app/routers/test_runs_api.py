@@ -84,7 +84,8 @@ def test_run_finishes_and_registers_an_agent(runs_client, runs_settings, client_
     kinds = [k for k, _ in events]
     assert kinds[-1] == "done" and "progress" in kinds and "eval" in kinds
     progress = [d["steps_done"] for k, d in events if k == "progress"]
-    assert progress == sorted(progress) and progress[-1] == 300 and len(progress) >= 50   # every ~1 %
+    # every ~1 % (3 steps), as often as the loop's passes of n_envs = 8 steps allow: one event a pass
+    assert progress == sorted(progress) and progress[-1] == 300 and len(progress) >= 300 // 8
     evals = [d for k, d in events if k == "eval"]
     assert evals[-1]["steps"] == 300 and evals[-1]["learners"][0]["utility"].startswith("product")
     assert evals[-1]["learners"][0]["optimum"] == pytest.approx(15.0)
