@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
 import torch
 
 from .support import Support
@@ -50,16 +51,16 @@ def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Sup
 
 
 @functools.lru_cache(maxsize=64)
-def _grid(support: Support, device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Every axis's atoms padded to the longest axis, ``[d, n_max]`` (with 0), and per axis ``v_min``,
-    ``v_max``, ``delta`` and the last atom's index ``[d]``, in float64."""
+def _grid(support: Support) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every axis's atoms padded to the longest axis, ``[d, n_max]`` (with 0; the atoms are
+    :func:`_axis_atoms`' own float64 values), and per axis ``v_min``, ``v_max``, ``delta`` and the last
+    atom's index, ``[d, 1]``."""
     n_max = max(support.n_atoms)
-    z = torch.zeros((support.n_objectives, n_max), dtype=torch.float64, device=device)
+    z = np.zeros((support.n_objectives, n_max), dtype=np.float64)
     for j, (lo, hi, n) in enumerate(zip(support.v_min, support.v_max, support.n_atoms)):
-        z[j, :n] = _axis_atoms(lo, hi, n, device)
-    as_t = lambda v: torch.tensor(v, dtype=torch.float64, device=device)  # noqa: E731
-    last = torch.tensor([n - 1 for n in support.n_atoms], dtype=torch.long, device=device)
-    return z, as_t(support.v_min), as_t(support.v_max), as_t(support.delta), last
+        z[j, :n] = _axis_atoms(lo, hi, n, None).numpy()
+    col = lambda v: np.asarray(v, dtype=np.float64)[:, None]  # noqa: E731
+    return z, col(support.v_min), col(support.v_max), col(support.delta), np.asarray(support.n_atoms)[:, None] - 1
 
 
 def axis_kernels(rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:
@@ -69,21 +70,25 @@ def axis_kernels(rewards: torch.Tensor, discounts: torch.Tensor, support: Suppor
     atom's mass on two neighbouring targets only, so the matrices are built as two taps per source
     (the lower target ``floor(b)`` gets ``1 - frac(b)``, the upper one ``frac(b)``, with
     ``b = (clip(r + gamma z) - V_MIN) / delta`` in float64, so that a target on an atom splits as
-    exactly (1, 0)) scattered into zeros: the ``n^2``-sized matrices are written once, not computed.
+    exactly (1, 0)) written into zeros: the ``n^2``-sized matrices are written once, not computed.
+    The taps are a few thousand numbers, computed with numpy (a torch call on so few costs more in
+    dispatch than in arithmetic).
     """
-    z, lo, hi, dz, last = _grid(support, rewards.device)
-    B, d = rewards.shape
+    z, lo, hi, dz, last = _grid(support)
+    r = rewards.detach().cpu().double().numpy()[:, :, None]
+    g = discounts.detach().cpu().double().numpy()[:, :, None]
+    B, d = r.shape[:2]
     n_max = z.shape[1]
-    tz = rewards.double()[:, :, None] + discounts.double()[:, :, None] * z[None]
-    b = (torch.minimum(torch.maximum(tz, lo[None, :, None]), hi[None, :, None]) - lo[None, :, None]) / dz[None, :, None]
-    lower = b.floor().clamp_(min=0).long()
-    lower = torch.minimum(lower, last[None, :, None])                       # [B, d, n_src]
-    upper = torch.minimum(lower + 1, last[None, :, None])
-    frac = (b - lower.double()).clamp_(0.0, 1.0)
-    w = torch.zeros(B, d, n_max, n_max, dtype=rewards.dtype, device=rewards.device)
-    w.scatter_add_(2, lower[:, :, None, :], (1.0 - frac).to(rewards.dtype)[:, :, None, :])
-    w.scatter_add_(2, upper[:, :, None, :], frac.to(rewards.dtype)[:, :, None, :])
-    return w
+    b = (np.minimum(np.maximum(r + g * z[None], lo[None]), hi[None]) - lo[None]) / dz[None]     # [B, d, n_src]
+    lower = np.minimum(np.floor(b).clip(min=0).astype(np.int64), last[None])
+    upper = np.minimum(lower + 1, last[None])
+    frac = (b - lower).clip(0.0, 1.0)
+    dtype = torch.empty((), dtype=rewards.dtype).numpy().dtype
+    w = np.zeros((B, d, n_max, n_max), dtype=dtype)
+    bi, ji, si = np.ogrid[:B, :d, :n_max]
+    w[bi, ji, lower, si] = 1.0 - frac
+    w[bi, ji, upper, si] += frac                        # upper == lower only on the last atom, where frac is 0
+    return torch.from_numpy(w).to(rewards.device)
 
 
 def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:

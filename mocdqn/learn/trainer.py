@@ -79,7 +79,7 @@ class Trainer:
         self.total_steps = 1  # set by run(); used by the exploration schedule
         self.last_stats: UpdateStats | None = None
         self._pool: ThreadPoolExecutor | None = None        # the second thread of update_overlapped
-        self._ahead: tuple[Batch, torch.Tensor] | None = None
+        self._ahead: tuple[Batch, torch.Tensor, torch.Tensor] | None = None
         # The loss needs only the taken actions' logits: with more than two actions the output layer
         # runs for those alone; with two, grouping the batch by action costs about what it saves
         # (forward and backward of the network, ms: Fruit-Tree 1.83 taken / 1.76 all, Table 1's five
@@ -229,25 +229,32 @@ class Trainer:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mocdqn-targets")
         if self._ahead is None:
             first = self.sample(step)
-            self._ahead = (first, self.targets(first))
-        batch, target = self._ahead
+            self._ahead = (first, *self._prepare(first))
+        batch, target, x = self._ahead
         following = self.sample(step)
-        future = self._pool.submit(self.targets, following)
+        future = self._pool.submit(self._prepare, following)
         try:
-            stats = self._learn(batch, target, soft_update=False)
+            stats = self._learn(batch, target, soft_update=False, x=x)
         finally:
-            self._ahead = (following, future.result())
+            self._ahead = (following, *future.result())
         self._soft_update(self.config.tau)
         return stats
+
+    def _prepare(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+        """What a gradient step needs before it touches the online network: targets and input features."""
+        return self.targets(batch), self.agent.features(batch.obs, batch.accrued, batch.t)
 
     def update(self, batch: Batch) -> UpdateStats:
         """Algorithm 3 for all M learners at once on one shared batch."""
         return self._learn(batch, self.targets(batch))
 
-    def _learn(self, batch: Batch, target: torch.Tensor, soft_update: bool = True) -> UpdateStats:
-        """The cross-entropy step towards ``target`` (and, unless told not to, the soft target update)."""
+    def _learn(self, batch: Batch, target: torch.Tensor, soft_update: bool = True,
+               x: torch.Tensor | None = None) -> UpdateStats:
+        """The cross-entropy step towards ``target`` (and, unless told not to, the soft target update);
+        ``x``: the batch's network input, if already computed."""
         agent, cfg = self.agent, self.config
-        x = agent.features(batch.obs, batch.accrued, batch.t)
+        if x is None:
+            x = agent.features(batch.obs, batch.accrued, batch.t)
         a = torch.as_tensor(batch.actions)
         if self.taken_action_logits:
             logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]
@@ -295,9 +302,12 @@ class Trainer:
         """Clip each learner's gradient norm on its own (a global norm would couple the learners)."""
         grads = [p.grad for p in self._params]
         M = grads[0].shape[0]
-        # one fused reduction per parameter (no squared copy of the gradient)
-        norms = torch.linalg.vector_norm(
-            torch.stack([torch.linalg.vector_norm(g.reshape(M, -1), dim=1) for g in grads]), dim=0)  # [M]
+        # one fused reduction per parameter (no squared copy of the gradient); one call for one learner
+        if M == 1:
+            norms = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))[None]
+        else:
+            norms = torch.linalg.vector_norm(
+                torch.stack([torch.linalg.vector_norm(g.reshape(M, -1), dim=1) for g in grads]), dim=0)  # [M]
         if bool((norms > max_norm).any()):
             scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
             for g in grads:

@@ -92,13 +92,13 @@ def dst_debt(returns: torch.Tensor, debt, deadline, fee, penalty) -> torch.Tenso
     Example: (23.7, -19) -> 3.7; with deadline 17 -> 3.7 - (2^2 + 1) = -1.3.
     """
     treasure = returns[..., 0]
-    time = -returns[..., 1]
+    negative_time = returns[..., 1]                     # time = -r1: compared and squared as r1 + deadline
     paid = treasure >= debt - DST_TOL * (1.0 + abs(debt))
-    on_time = time <= deadline + DST_TOL * (1.0 + abs(deadline))
+    on_time = negative_time >= -(deadline + DST_TOL * (1.0 + abs(deadline)))
     kept = treasure - debt
-    late = kept - ((time - deadline) ** 2 + fee)
-    # zeros + penalty (not full_like) so that stacked per-learner penalties broadcast too
-    return torch.where(paid, torch.where(on_time, kept, late), torch.zeros_like(kept) + penalty)
+    late = kept - ((negative_time + deadline).square_() + fee)
+    penalty = torch.as_tensor(penalty, dtype=kept.dtype, device=kept.device)   # scalar or stacked per learner
+    return torch.where(paid, torch.where(on_time, kept, late), penalty)
 
 
 @dataclass(frozen=True)
