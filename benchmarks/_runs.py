@@ -60,6 +60,7 @@ def learner_paths(agent) -> list[dict[str, Any]]:
 def common_arguments(p) -> None:
     """The arguments every learning benchmark takes."""
     p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1 (to add seeds to a set)")
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--jobs", type=int, default=2, help="processes (one torch thread each)")
     p.add_argument("--verbose", action="store_true", help="print every evaluation as it happens")
@@ -73,7 +74,8 @@ def seed_jobs(args, env: str, task: dict, utilities: list, **extra) -> list[dict
     out = getattr(args, "out", None)
     return [{"env": env, "task": task, "utilities": utilities, "steps": args.steps, "seed": s,
              "verbose": args.verbose, "config": parse_overrides(args.set),
-             "out": f"{out}/seed-{s}" if out else None, **extra} for s in range(args.seeds)]
+             "out": f"{out}/seed-{s}" if out else None, **extra}
+            for s in range(args.first_seed, args.first_seed + args.seeds)]
 
 
 def run_seeds(jobs: list[dict[str, Any]], processes: int) -> list[dict[str, Any]]:

@@ -103,7 +103,8 @@ class _TakenActionLayer(torch.autograd.Function):
         for a, n in enumerate(counts):
             if n:
                 cols = slice(a * K, (a + 1) * K)
-                out[:, start:start + n] = torch.baddbmm(bias[:, :, cols], h[:, start:start + n], weight[:, :, cols])
+                # written in place (a strided slice is a valid BLAS output: no temporary and copy)
+                torch.baddbmm(bias[:, :, cols], h[:, start:start + n], weight[:, :, cols], out=out[:, start:start + n])
                 start += n
         ctx.save_for_backward(h, weight)
         ctx.counts, ctx.K = counts, K
@@ -127,8 +128,8 @@ class _TakenActionLayer(torch.autograd.Function):
                 cols = slice(a * K, (a + 1) * K)
                 rows = slice(start, start + n)
                 g = grad_out[:, rows]
-                grad_h[:, rows] = torch.bmm(g, weight[:, :, cols].transpose(1, 2))
-                grad_w[:, :, cols] = torch.bmm(h[:, rows].transpose(1, 2), g)
-                grad_b[:, :, cols] = g.sum(1, keepdim=True)
+                torch.bmm(g, weight[:, :, cols].transpose(1, 2), out=grad_h[:, rows])
+                torch.bmm(h[:, rows].transpose(1, 2), g, out=grad_w[:, :, cols])
+                torch.sum(g, 1, keepdim=True, out=grad_b[:, :, cols])
                 start += n
         return grad_h, grad_w, grad_b, None, None

@@ -120,3 +120,38 @@ def test_all_axis_kernels_at_once_equal_each_axis_kernel():
     # and the projection keeps each row's mass
     p = torch.rand(2, 17, s.n_total, generator=gen, dtype=torch.float64).softmax(-1)
     torch.testing.assert_close(project(p, rewards, discounts, s).sum(-1), torch.ones(2, 17, dtype=torch.float64))
+
+
+def test_multi_step_targets_follow_each_environment_through_interleaved_rows():
+    """Four environments interleave their rows; the n-step targets equal those of the same transitions
+    stored one environment after the other (one stream each, cut between them)."""
+    from mocdqn.learn.replay import Batch, ReplayBuffer
+    from mocdqn.learn.targets import nstep_targets
+
+    task = mocdqn.make_task("deep-sea-treasure")
+    cfg = mocdqn.default_config(task.name, hidden=(16,), n_envs=4, n_step=3, relabel_fraction=0.0,
+                                learning_starts=10**6, eval_every=10**6)
+    tr = Trainer(new_agent(task, ["dst-debt:debt=20,deadline=19", "dst-debt:debt=20,deadline=17"], cfg, seed=2),
+                 seed=2)
+    tr.run(400, evaluate_at_end=False)              # 100 passes of 4: row r is environment r % 4's
+    rb = tr.replay
+    by_env = ReplayBuffer(rb.capacity, rb.obs.shape[1:], 2, rb.horizon)
+    where = {}
+    for e in range(4):
+        for r in range(e, rb.size, 4):
+            where[r] = by_env.position
+            by_env.add(rb.obs[r], rb.accrued[r], int(rb.t[r]), int(rb.actions[r]), rb.rewards[r], rb.next_obs[r],
+                       bool(rb.dones[r]), terminated=bool(rb.terminated[r]))
+        by_env.mark_cut()                           # the next environment's rows are not this episode
+
+    def batch(buffer, rows):
+        idx = np.asarray(rows)
+        return Batch(idx, buffer.obs[idx], buffer.accrued[idx], buffer.t[idx], buffer.actions[idx],
+                     buffer.rewards[idx], buffer.next_obs[idx], buffer.dones[idx], np.zeros(len(idx), dtype=bool))
+
+    rows = list(range(0, 360))                      # rows whose environments go on for a while after them
+    with torch.no_grad():
+        interleaved = nstep_targets(tr.agent, tr.target, None, rb, batch(rb, rows), 3)
+        one_by_one = nstep_targets(tr.agent, tr.target, None, by_env, batch(by_env, [where[r] for r in rows]), 3)
+    torch.testing.assert_close(interleaved, one_by_one, rtol=0, atol=0)
+    assert (rb.next_offset[rows] == 4).sum() > 250  # the chains really run across interleaved rows
