@@ -66,18 +66,9 @@ class ReplayBuffer:
     def add(self, obs, accrued, t: int, action: int, reward, next_obs, done: bool, terminated: bool | None = None,
             stream: int = 0) -> None:
         """One transition of ``stream`` (an environment's index when several are stepped together)."""
-        i = self.position
-        self.obs[i] = obs
-        self.accrued[i] = accrued
-        self.t[i] = t
-        self.actions[i] = action
-        self.rewards[i] = reward
-        self.next_obs[i] = next_obs
-        self.dones[i] = float(done)
-        self.terminated[i] = bool(done if terminated is None else terminated)
-        self._link(np.array([i]), [stream], [bool(done)])
-        self.position = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
+        self.add_batch(np.asarray(obs)[None], np.asarray(accrued)[None], [t], [action], np.asarray(reward)[None],
+                       np.asarray(next_obs)[None], [bool(done)], [bool(done if terminated is None else terminated)],
+                       [stream])
 
     def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams) -> None:
         """Transitions of several streams at once, in the given order (one row each)."""
@@ -185,11 +176,6 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         while nodes[0] > 1:
             nodes = np.unique(nodes // 2)
             self.tree[nodes] = self.tree[2 * nodes] + self.tree[2 * nodes + 1]
-
-    def add(self, *args, **kwargs) -> None:
-        i = self.position
-        super().add(*args, **kwargs)
-        self._set(np.array([i]), np.array([self.max_priority ** self.alpha]))
 
     def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams) -> None:
         start = self.position
