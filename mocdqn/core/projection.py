@@ -125,25 +125,16 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
     kernels = axis_kernels(rewards.to(probs.dtype), discounts.to(probs.dtype), support)   # [B, d, n_max, n_max]
     # rows first: [B, G, K], so that the groups are one more leading axis of each row's grid
     p = probs.reshape(G, B, K).transpose(0, 1) if G > 1 else probs.reshape(B, K)
-    pre = G
-    for j in range(d):
+    # Each step contracts the last axis and puts the result in front, ``W [B, n_tgt, n_src] @ p^T
+    # [B, n_src, rest] -> [B, n_tgt, rest]`` (the transposed operand is a BLAS flag, not a copy): after d
+    # steps the objectives are back in their order, with the groups' axis, if any, last. No axis is
+    # ever moved by a copy (measured at d = 3, n = 21, B = 64: 2.2 ms, against 3.7 ms moving middle
+    # axes to the front).
+    for j in reversed(range(d)):
         w = kernels[:, j, :n[j], :n[j]]                                   # [B, n_tgt, n_src]
-        post = K * G // (pre * n[j])
-        if post == 1:
-            # last axis: [B, pre, n_src] @ [B, n_src, n_tgt] (the kernel made contiguous: a transposed
-            # operand costs the product more than the small copy)
-            p = torch.bmm(p.reshape(B, pre, n[j]), w.transpose(1, 2).contiguous())
-        elif pre == 1:
-            # first axis: [B, n_tgt, n_src] @ [B, n_src, post]
-            p = torch.bmm(w.contiguous(), p.reshape(B, n[j], post))
-        else:
-            # middle axis: moved to the front (one copy), [B, n_tgt, n_src] @ [B, n_src, pre * post], and
-            # back as a view (the next axis's reshape makes it contiguous); cheaper than einsum's plan
-            front = p.reshape(B, pre, n[j], post).transpose(1, 2).reshape(B, n[j], pre * post)
-            p = torch.bmm(w.contiguous(), front).view(B, n[j], pre, post).transpose(1, 2)
-        pre *= n[j]
+        p = torch.bmm(w, p.reshape(B, K * G // n[j], n[j]).transpose(1, 2))
     if G > 1:
-        return p.reshape(B, G, K).transpose(0, 1).reshape(probs.shape)
+        return p.reshape(B, K, G).permute(2, 0, 1).reshape(probs.shape)
     return p.reshape(probs.shape)
 
 
