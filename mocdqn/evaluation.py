@@ -14,6 +14,7 @@ import torch
 from .exact.oracle import exact_optimum, fraction_of_optimum
 from .exact.walks import Decide, DecideBatch, PathStep, future_distribution, policy_value, total_variation, walk
 from .learn.agent import Agent, softmax_policy
+from .utilities import utility as make_utility
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ class Evaluation:
     """One learner's policy scored on a clean environment at one step of training, against the exact
     optimum of its utility: what MO-CDQN and every baseline report alike."""
 
-    learner: int
+    learner: int                 # the learner (of a conditioned agent: the index of the probe utility scored)
     utility: str                 # compact spec
     optimum: float
     greedy: PolicyScore
@@ -95,8 +96,10 @@ class TrainResult:
         return [e for e in self.history if e.steps == last]
 
 
-def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: int) -> np.ndarray:
-    """Discounted episode returns ``[episodes, d]`` of one learner's policy on a fresh environment."""
+def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: int, utility=None) -> np.ndarray:
+    """Discounted episode returns ``[episodes, d]`` of one learner's policy on a fresh environment (a
+    conditioned agent's: the policy conditioned on ``utility``)."""
+    us = None if utility is None else [utility]
     env = agent.task.make_env()
     rng = np.random.default_rng(seed)
     gamma = np.asarray(agent.task.gamma, dtype=np.float64)
@@ -107,7 +110,10 @@ def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: 
         t = 0
         done = False
         while not done:
-            q = agent.scores(np.asarray(obs)[None], acc[None], np.array([t]), utilities=None)[learner, 0]
+            if us is None:
+                q = agent.scores(np.asarray(obs)[None], acc[None], np.array([t]), utilities=None)[learner, 0]
+            else:
+                q = agent.scores(np.asarray(obs)[None], acc[None], np.array([t]), utilities=us, learner=learner)[0]
             if greedy:
                 a = int(torch.argmax(q))
             else:
@@ -122,8 +128,8 @@ def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: 
     return out
 
 
-def score_returns(agent: Agent, learner: int, returns: np.ndarray, policy: str) -> PolicyScore:
-    u = agent.utilities[learner]
+def score_returns(agent: Agent, learner: int, returns: np.ndarray, policy: str, utility=None) -> PolicyScore:
+    u = agent.utilities[learner] if utility is None else utility
     values = u(torch.as_tensor(returns, dtype=torch.float64)).numpy()
     return PolicyScore(policy, float(values.mean()), tuple(float(x) for x in returns.mean(0)), len(returns))
 
@@ -134,19 +140,30 @@ def cached_optimum(task, utility):
     return exact_optimum(task, utility)
 
 
-def evaluate(agent: Agent, learner: int = 0, episodes: int = 10, seed: int = 10_000) -> Evaluation:
-    """Greedy and softmax ESR of one learner, with the exact optimum of its utility."""
-    opt = cached_optimum(agent.task, agent.utilities[learner])
+def evaluate(agent: Agent, learner: int = 0, episodes: int = 10, seed: int = 10_000, utility=None,
+             label: int | None = None) -> Evaluation:
+    """Greedy and softmax ESR of one learner, with the exact optimum of its utility (or, with ``utility``,
+    of the learner's policy for that utility: a conditioned agent's policy conditioned on it).
+    ``label`` replaces the learner index in the result (a conditioned agent's probe index)."""
+    u = agent.utilities[learner] if utility is None else make_utility(utility, agent.task.n_objectives)
+    opt = cached_optimum(agent.task, u)
+    given = None if utility is None else u
     # a deterministic environment needs one greedy episode; the toy's stochastic branch needs many
     n_greedy = 1 if agent.task.deterministic else episodes
-    greedy = score_returns(agent, learner, run_episodes(agent, learner, n_greedy, True, seed), "greedy")
-    soft = score_returns(agent, learner, run_episodes(agent, learner, episodes, False, seed + 7919), "softmax")
-    return Evaluation(learner, agent.utilities[learner].spec, float(opt.value), greedy, soft, steps=agent.steps)
+    greedy = score_returns(agent, learner, run_episodes(agent, learner, n_greedy, True, seed, given), "greedy", u)
+    soft = score_returns(agent, learner, run_episodes(agent, learner, episodes, False, seed + 7919, given), "softmax", u)
+    return Evaluation(learner if label is None else label, u.spec, float(opt.value), greedy, soft, steps=agent.steps)
 
 
 def learner_evaluations(episodes: int, seed: int) -> Callable[[Agent], list[Evaluation]]:
-    """The trainer's ``evaluate`` callback: every learner, ``episodes`` episodes, seeds from ``10_000 + seed``."""
-    return lambda agent: [evaluate(agent, m, episodes, seed=10_000 + seed) for m in range(agent.n_learners)]
+    """The trainer's ``evaluate`` callback: every learner, ``episodes`` episodes, seeds from ``10_000 + seed``;
+    a conditioned agent at each of its conditioning's probe utilities (:meth:`Conditioning.probes`)."""
+    def run(agent: Agent) -> list[Evaluation]:
+        if agent.conditioning is not None:
+            return [evaluate(agent, 0, episodes, seed=10_000 + seed, utility=u, label=j)
+                    for j, u in enumerate(agent.conditioning.probes())]
+        return [evaluate(agent, m, episodes, seed=10_000 + seed) for m in range(agent.n_learners)]
+    return run
 
 
 # ---- the agent's greedy policy through the exact model ------------------------------------------

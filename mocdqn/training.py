@@ -43,6 +43,7 @@ def _resumed(fresh: Agent, out, steps: int):
     """The agent, trainer and timeline of the checkpoint in ``out``, which must be ``fresh``'s run."""
     agent, target = load_with_target(out)
     what = {"task": (agent.task.to_json(), fresh.task.to_json()),
+            "conditioning": (agent.conditioning and agent.conditioning.spec, fresh.conditioning and fresh.conditioning.spec),
             "utilities": ([u.to_json() for u in agent.utilities], [u.to_json() for u in fresh.utilities]),
             "support": (agent.support.to_json(), fresh.support.to_json()),
             "config": (agent.config.to_json(), fresh.config.to_json()),
@@ -69,7 +70,8 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
               support: Support | None = None, out: str | Path | None = None, tensorboard: bool = False,
               progress: bool = False, algorithm: str | None = None, should_stop: Callable[[], bool] | None = None,
               on_eval: Callable[[int, list[Evaluation]], None] | None = None, resumable: bool = False,
-              resume: bool = False, on_progress: Callable[[int], None] | None = None) -> TrainResult:
+              resume: bool = False, on_progress: Callable[[int], None] | None = None,
+              conditioning=None) -> TrainResult:
     """Train, log and checkpoint: the CLI's and the dashboard's entry point.
 
     With ``out``, metrics go to ``out/metrics.jsonl`` and ``out/eval.csv`` and a checkpoint
@@ -84,12 +86,15 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     budget, which the step-size and exploration schedules span), its logs truncated to that
     step and continued; without a checkpoint in ``out`` the run starts from the beginning.
     A resumed run starts a new episode, so it is not bit-identical to an uninterrupted one.
+
+    ``conditioning`` (a :class:`~mocdqn.utilities.Conditioning` or its spec, with ``utilities`` empty):
+    train one agent conditioned on the utility's parameters over the conditioning's ranges.
     """
     if isinstance(steps, bool) or not isinstance(steps, int) or steps <= 0:
         raise ValueError(f"steps: must be a whole number > 0, got {steps!r}")
     config = config or default_config(task.name)
     utilities = [make_utility(u, n_objectives=task.n_objectives) for u in utilities]
-    agent = new_agent(task, utilities, config, support, seed=seed, algorithm=algorithm)
+    agent = new_agent(task, utilities, config, support, seed=seed, algorithm=algorithm, conditioning=conditioning)
     trainer = Trainer(agent, seed=seed, evaluate=learner_evaluations(config.eval_episodes, seed))
     start, wall_offset, earlier_timeline = 0, 0.0, None
     if resume:
@@ -183,17 +188,19 @@ def train_algorithm(algorithm: str, task: Task, utilities: Sequence, *, steps: i
     return train_run(task, utilities, steps=steps, seed=seed, config=config, algorithm=algorithm, on_eval=on_eval)
 
 
-def train(task: Task | str, utility=None, *, utilities=None, steps: int, seed: int = 0, config: Config | None = None,
-          support: Support | None = None, out=None, progress: bool = False, **task_kwargs) -> Agent:
-    """Train MO-CDQN (one utility) or Distributed MO-CDQN (``utilities=[...]``); returns the agent.
+def train(task: Task | str, utility=None, *, utilities=None, condition=None, steps: int, seed: int = 0,
+          config: Config | None = None, support: Support | None = None, out=None, progress: bool = False,
+          **task_kwargs) -> Agent:
+    """Train MO-CDQN (one utility), Distributed MO-CDQN (``utilities=[...]``) or a utility-conditioned agent
+    (``condition="dst-debt:debt=5..23.7,deadline=10..25"``); returns the agent.
 
     ``task`` is a :class:`Task` or an environment name (then ``objectives=``, ``map=``,
     ``gamma=``, ``horizon=`` may be given). With ``out``, logs and checkpoints go there.
     """
     if isinstance(task, str):
         task = make_task(task, **task_kwargs)
-    if (utility is None) == (utilities is None):
-        raise ValueError("utility: give exactly one of utility= or utilities=[...]")
-    us = [utility] if utility is not None else list(utilities)
+    if sum(x is not None for x in (utility, utilities, condition)) != 1:
+        raise ValueError("utility: give exactly one of utility=, utilities=[...] or condition=")
+    us = [utility] if utility is not None else list(utilities or [])
     return train_run(task, us, steps=steps, seed=seed, config=config, support=support, out=out,
-                     progress=progress).agent
+                     progress=progress, conditioning=condition).agent

@@ -14,6 +14,27 @@ class LearnerInfo(BaseModel):
     spec: str
 
 
+class RangeInfo(BaseModel):
+    name: str
+    kind: Literal["scalar", "simplex", "box"] = Field(description="a number in [lo, hi], a weight vector on the "
+                                                       "simplex, or a vector with every entry in [lo, hi]")
+    lo: float
+    hi: float
+    size: int = Field(description="entries: 1 for a number, one per objective for a vector")
+
+
+class ConditioningInfo(BaseModel):
+    """A conditioned agent's utility family and the ranges its policy was learned over: any utility of
+    the family inside them is answered by the policy for exactly its parameters."""
+
+    spec: str
+    name: str
+    ranges: list[RangeInfo]
+    fixed: dict[str, Any]
+    dim: int
+    home: UtilityJSON
+
+
 class SupportInfo(BaseModel):
     v_min: list[float]
     v_max: list[float]
@@ -33,11 +54,12 @@ class AgentInfo(BaseModel):
     utility: UtilityJSON
     learners: list[LearnerInfo]
     support: SupportInfo
-    algorithm: Literal["mo-cdqn", "distributed"]
+    algorithm: Literal["mo-cdqn", "distributed", "conditioned"]
     steps: int
     source: Literal["shipped", "checkpoint", "run"]
     path: str
     has_timeline: bool
+    conditioning: ConditioningInfo | None = Field(None, description="a conditioned agent's family and ranges")
 
 
 class LoadRequest(Strict):

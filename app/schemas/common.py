@@ -1,7 +1,7 @@
 """What every resource's schemas share: strict requests, finite numbers, utility specs."""
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -12,6 +12,11 @@ UtilitySpec = dict[str, Any] | str
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
+
+
+#: who answered a query: the learner trained for the utility, a conditioned agent's policy for exactly its
+#: parameters, the nearest learner or the nearest trained parameters (re-scored), or a re-scalarised learner
+AnsweredBy = Literal["learner", "conditioned", "nearest-learner", "nearest-conditioned", "rescalarised"]
 
 
 class UtilityJSON(BaseModel):

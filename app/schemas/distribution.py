@@ -6,7 +6,7 @@ from typing import Literal
 from pydantic import BaseModel, Field
 
 from .agents import SupportInfo
-from .common import Finite, Strict, UtilityJSON, UtilitySpec
+from .common import AnsweredBy, Finite, Strict, UtilityJSON, UtilitySpec
 
 
 class DecisionPoint(Strict):
@@ -107,7 +107,7 @@ class DistributionResponse(BaseModel):
     learner: int
     learner_utility: UtilityJSON
     utility: UtilityJSON
-    answered_by: Literal["learner", "nearest-learner", "rescalarised"]
+    answered_by: AnsweredBy
     state: list[int]
     accrued: list[float]
     t: int

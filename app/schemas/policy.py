@@ -1,11 +1,9 @@
 """The policy map (POST /api/agents/{id}/policy)."""
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import BaseModel, Field
 
-from .common import Strict, UtilitySpec
+from .common import AnsweredBy, Strict, UtilitySpec
 
 
 class PolicyRequest(Strict):
@@ -42,7 +40,7 @@ class PolicySummary(BaseModel):
 class PolicyResponse(BaseModel):
     agent: str
     learner: int
-    answered_by: Literal["learner", "nearest-learner", "rescalarised"]
+    answered_by: AnsweredBy
     utility_spec: str
     action_names: list[str]
     states: list[PolicyState]

@@ -15,7 +15,10 @@ class RunRequest(Strict):
     utility: UtilitySpec | None = None
     utilities: list[UtilitySpec] | None = None
     family: str | None = Field(None, description="e.g. 'dst-debt:debt=20,deadline=15..19' (one learner each)")
-    algo: Literal["mo-cdqn", "distributed"] | None = None
+    condition: str | None = Field(None, description="train one agent conditioned on a utility's parameters over "
+                                                   "ranges, e.g. 'dst-debt:debt=5..23.7,deadline=10..25' or "
+                                                   "'weighted:w=simplex' (instead of utility, utilities and family)")
+    algo: Literal["mo-cdqn", "distributed", "conditioned"] | None = None
     steps: int = Field(gt=0, description="environment steps (at most Settings.max_steps)")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed, 0..2**32-1")
     n_atoms: list[int] | None = Field(None, description="atoms per objective (default per environment)")

@@ -1,11 +1,9 @@
 """Parameter sweeps and maps (POST /api/agents/{id}/sweep)."""
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import BaseModel, Field
 
-from .common import Finite
+from .common import AnsweredBy, Finite
 from .distribution import DecisionPoint
 
 MAX_SWEEP_VALUES = 101
@@ -28,7 +26,7 @@ class SweepPoint(BaseModel):
     value2: float | None = None
     utility_spec: str
     learner: int
-    answered_by: Literal["learner", "nearest-learner", "rescalarised"]
+    answered_by: AnsweredBy
     greedy_action: int | None
     expected_utility: list[float | None]
     rollout_return: list[float]

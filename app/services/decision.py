@@ -164,13 +164,14 @@ def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, le
     return None if value is None else _finite(value)
 
 
-def true_returns(entry: AgentEntry, learner: int, decisions: LRU, queries) -> list:
+def true_returns(entry: AgentEntry, learner: int, decisions: LRU, queries, own: mocdqn.Utility | None = None) -> list:
     """`mocdqn.evaluation.true_return_distribution` at each ``(state, accrued, t, action)`` of
-    ``queries`` for one learner (its own greedy policy after the action): ``(points, probs)`` or None.
-    The walks from every query's successors go first in lockstep (`prefetch_decisions`); the exact
-    walks then read their decisions from the memo."""
+    ``queries`` for one learner (its own greedy policy after the action; ``own``: the utility that policy
+    was learned for, default the learner's, a conditioned agent's the one of its answer): ``(points,
+    probs)`` or None. The walks from every query's successors go first in lockstep
+    (`prefetch_decisions`); the exact walks then read their decisions from the memo."""
     agent, task = entry.agent, entry.agent.task
-    own = agent.utilities[learner]
+    own = agent.utilities[learner] if own is None else own
     gamma = np.asarray(task.gamma, dtype=np.float64)
     starts = [(nxt, np.asarray(acc, dtype=np.float64) + gamma ** t * np.asarray(reward, dtype=np.float64), t + 1)
               for state, acc, t, a in queries for _, nxt, reward, ended in task.transitions(tuple(state), a) if not ended]
@@ -187,7 +188,8 @@ def true_distributions(entry: AgentEntry, q: Query, dist: mocdqn.ReturnDistribut
     grid (the critic's error, 0..1); None for an illegal action or a tree too large.
     """
     legal = [a for a in range(dist.probs.shape[0]) if dist.legal[a]]
-    found = dict(zip(legal, true_returns(entry, dist.learner, decisions, [(q.state, q.accrued, q.t, a) for a in legal])))
+    found = dict(zip(legal, true_returns(entry, dist.learner, decisions, [(q.state, q.accrued, q.t, a) for a in legal],
+                                         own=dist.learner_utility)))
     actions = []
     for a in range(dist.probs.shape[0]):
         truth = found.get(a)
@@ -382,7 +384,8 @@ class DistributionService:
             "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
             "utility_map": utility_map(dist, task, q.pair), "truth": truth,
             "thresholds": threshold_odds(dist, task, truth),
-            "caveats": support_caveats(task, support, u, q),
+            "caveats": support_caveats(task, support, u, q) + ([dist.caveat] if dist.caveat else []),
+            "caveat": dist.caveat,
         }
 
     def states(self, entry: AgentEntry) -> dict:
@@ -420,13 +423,15 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     ts = np.asarray([r["t"] for r in rows])
     with entry.lock, torch.inference_mode():
         scores = agent.scores(obs, acc, ts, utilities=[u], learner=idx)                  # [B, A], illegal -inf
-        probs = agent.probs(agent.features(obs, acc.astype(np.float32), ts), idx).double().numpy()   # [B, A, K]
+        x = agent.features(obs, acc.astype(np.float32), ts, agent.theta_for(u))
+        probs = agent.probs(x, idx).double().numpy()                                      # [B, A, K]
     greedy = torch.argmax(scores, dim=1).tolist()
     legal = torch.isfinite(scores).numpy()
     # the critic's error on each greedy action: its learned distribution against the truth (the action,
     # then the learner's own greedy policy)
     with entry.lock, torch.inference_mode():
-        truths = true_returns(entry, idx, service.decisions, [(r["state"], r["accrued"], r["t"], a) for r, a in zip(rows, greedy)])
+        truths = true_returns(entry, idx, service.decisions, [(r["state"], r["accrued"], r["t"], a) for r, a in zip(rows, greedy)],
+                              own=dist.learner_utility)
     critic = [None if truth is None else round(total_variation(agent.support, p[a], *truth), 6)
               for truth, a, p in zip(truths, greedy, probs)]
     # solve once from the start: the listed states' nodes are then in the oracle's memo
@@ -484,7 +489,7 @@ def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mo
         "policy_value": roll["policy_value"],
         "optimum_value": value_opt, "optimum_first_action": optimum["first_action"],
         "optimum_return": list(optimum["final_return"]), "attains": attains,
-        "caveats": support_caveats(task, agent.support, dist.utility, q),
+        "caveats": support_caveats(task, agent.support, dist.utility, q) + ([dist.caveat] if dist.caveat else []),
     }
 
 

@@ -54,7 +54,7 @@ class AgentEntry:
     def info(self) -> dict:
         a = self.agent
         task = a.task
-        algorithm = "mo-cdqn" if a.algorithm == "mo-cdqn" else "distributed"
+        algorithm = a.algorithm if a.algorithm in ("mo-cdqn", "conditioned") else "distributed"
         u = a.utility.to_json()
         return {
             "id": self.id, "title": self.title, "env": task.name, "map": task.map,
@@ -63,6 +63,7 @@ class AgentEntry:
             "utility": u, "learners": [lr.to_json() for lr in a.learners], "support": a.support.to_json(),
             "algorithm": algorithm, "steps": int(a.steps), "source": self.source, "path": self.display_path,
             "has_timeline": self.has_timeline,
+            "conditioning": None if a.conditioning is None else a.conditioning.to_json(),
         }
 
 
@@ -217,4 +218,6 @@ def _title(agent: mocdqn.Agent) -> str:
     task = agent.task
     kind = "MO-CDQN" if agent.n_learners == 1 else f"Distributed MO-CDQN, {agent.n_learners} learners"
     where = task.name + (f" ({task.map})" if task.map and task.map != "default" else "")
+    if agent.conditioning is not None:
+        return f"{where} [{', '.join(task.objective_names)}], conditioned on {agent.conditioning.spec}"
     return f"{where} [{', '.join(task.objective_names)}], {agent.utility.spec if agent.n_learners == 1 else kind}"

@@ -36,7 +36,8 @@ def main(spec: dict, out: str, stop, queue) -> None:
     try:
         torch.set_num_threads(1)
         task = mocdqn.make_task(spec["env"], objectives=spec.get("objectives"), map=spec.get("map"))
-        utilities = [mocdqn.utility(u, n_objectives=task.n_objectives) for u in spec["utilities"]]
+        conditioning = spec.get("condition")
+        utilities = [] if conditioning else [mocdqn.utility(u, n_objectives=task.n_objectives) for u in spec["utilities"]]
         config = mocdqn.default_config(task.name, **spec.get("config", {}))
         support = Support(**spec["support"]) if spec.get("support") else None
         total = int(spec["steps"])
@@ -56,7 +57,8 @@ def main(spec: dict, out: str, stop, queue) -> None:
             queue.put(("eval", evaluation_row(step, evals)))
 
         result = train_run(task, utilities, steps=total, seed=int(spec.get("seed", 0)), config=config,
-                           support=support, out=out, algorithm=spec.get("algorithm"),
+                           support=support, out=out, algorithm=None if conditioning else spec.get("algorithm"),
+                           conditioning=conditioning,
                            should_stop=should_stop, on_eval=on_eval, on_progress=on_progress)
         queue.put(("done", {"interrupted": bool(result.interrupted), "steps": int(result.agent.steps)}))
     except BaseException as e:  # the server must learn why; the process ends anyway

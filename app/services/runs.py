@@ -27,7 +27,7 @@ import mocdqn
 from mocdqn import algorithms
 from mocdqn.core import MAX_ATOMS
 from mocdqn.io.files import atomic_write_bytes
-from mocdqn.utilities import MAX_FAMILY
+from mocdqn.utilities import MAX_FAMILY, UtilityError, condition
 
 from ..errors import from_library
 from . import run_worker
@@ -111,6 +111,19 @@ def build_spec(req: dict, max_steps: int) -> dict:
     except mocdqn.TaskError as e:
         raise from_library(e) from None
     d = task.n_objectives
+    conditioning = None
+    if req.get("condition") is not None:
+        if req.get("utility") is not None or req.get("utilities") or req.get("family"):
+            raise Invalid("condition", "condition: a conditioned agent learns every utility of its ranges; give "
+                                       "condition alone, without utility, utilities or family")
+        if req.get("algo") not in (None, "conditioned"):
+            raise Invalid("algo", f"algo: condition trains a conditioned MO-CDQN agent, not {req.get('algo')}")
+        try:
+            conditioning = condition(req["condition"], d)
+        except UtilityError as e:
+            raise from_library(e, "condition") from None
+    elif req.get("algo") == "conditioned":
+        raise Invalid("algo", "algo: 'conditioned' needs condition, e.g. 'dst-debt:debt=5..23.7,deadline=10..25'")
     listed = req.get("utilities") or []
     if len(listed) > MAX_FAMILY:        # before parsing them: a 1 MB body holds 100,000 utilities
         raise from_library(algorithms.too_many_learners("utilities", len(listed)), "utilities")
@@ -121,12 +134,15 @@ def build_spec(req: dict, max_steps: int) -> dict:
         utilities = algorithms.gather_utilities(items, d, duplicates_field="utilities")
     except algorithms.FieldError as e:
         raise from_library(e, e.field) from None
-    if not utilities:
-        raise Invalid("utility", "utility: give a utility, utilities [...] or a family, e.g. 'product'")
-    try:
-        algo = algorithms.choose(req.get("algo"), len(utilities))
-    except algorithms.AlgorithmError as e:
-        raise from_library(e) from None
+    if conditioning is not None:
+        utilities, algo = [conditioning.home], "conditioned"
+    elif not utilities:
+        raise Invalid("utility", "utility: give a utility, utilities [...], a family or a condition, e.g. 'product'")
+    else:
+        try:
+            algo = algorithms.choose(req.get("algo"), len(utilities))
+        except algorithms.AlgorithmError as e:
+            raise from_library(e) from None
     base = task.default_support()
     n_atoms = req.get("n_atoms") or base["n_atoms"]
     if len(n_atoms) != d:
@@ -156,6 +172,7 @@ def build_spec(req: dict, max_steps: int) -> dict:
     return {"env": task.name, "objectives": list(task.objectives), "map": task.map, "steps": int(steps),
             "seed": int(req.get("seed") or 0), "utilities": [u.to_json() for u in utilities],
             "algorithm": algo, "support": support,
+            "condition": None if conditioning is None else conditioning.spec,
             "config": config}
 
 

@@ -10,7 +10,7 @@ from .. import algorithms
 from ..baselines import train_baseline
 from ..io.metrics import write_baseline_logs
 from ..training import train_run
-from ..utilities import describe_utilities
+from ..utilities import UtilityError, condition, describe_utilities
 from .args import CLIError, add_config_args, add_task_args, config_from_args, support_from_args, task_from_args
 from .codes import EXIT_INTERRUPTED
 
@@ -27,6 +27,10 @@ def add_parser(sub) -> None:
     tr.add_argument("--family", action="append", default=[],
                     help="a family of utilities, one learner each: ranges lo..hi[/step] or alternatives a|b, "
                          "e.g. 'dst-debt:debt=20,deadline=15..19' (five learners)")
+    tr.add_argument("--condition", default=None, metavar="SPEC",
+                    help="train one agent conditioned on a utility's parameters over ranges lo..hi (weights: simplex), "
+                         "so that every value in them is answered by a policy learned for it, e.g. "
+                         "'dst-debt:debt=5..23.7,deadline=10..25' or 'weighted:w=simplex' (instead of --utility/--family)")
     tr.add_argument("--steps", type=int, required=True, help="environment steps (> 0)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", required=True, help="checkpoint directory (created; config.json + safetensors + logs)")
@@ -52,11 +56,24 @@ def cmd_train(args) -> int:
     if args.steps is None or args.steps <= 0:
         raise CLIError(f"steps: must be a whole number > 0, got {args.steps}")
     task = task_from_args(args)
-    utilities = algorithms.gather_utilities([("utility", "utility", u) for u in args.utility] +
-                                            [("family", "family", f) for f in args.family], task.n_objectives)
-    if not utilities:
-        raise CLIError("utility: give at least one --utility SPEC or --family SPEC")
-    algo = algorithms.choose(args.algo, len(utilities))
+    conditioning = None
+    if args.condition is not None:
+        if args.utility or args.family:
+            raise CLIError("condition: a conditioned agent learns every utility of its ranges; give --condition "
+                           "alone, without --utility or --family")
+        if args.algo not in (None, "conditioned"):
+            raise CLIError(f"algo: --condition trains a conditioned MO-CDQN agent, not {args.algo}")
+        try:
+            conditioning = condition(args.condition, task.n_objectives)
+        except UtilityError as e:
+            raise CLIError(str(e)) from None
+        utilities, algo = [], "conditioned"
+    else:
+        utilities = algorithms.gather_utilities([("utility", "utility", u) for u in args.utility] +
+                                                [("family", "family", f) for f in args.family], task.n_objectives)
+        if not utilities:
+            raise CLIError("utility: give at least one --utility SPEC, --family SPEC or --condition SPEC")
+        algo = algorithms.choose(args.algo, len(utilities))
     if algo in algorithms.BASELINES:
         if args.resume:
             raise CLIError(f"resume: --algo {algo} runs are not resumable (only mo-cdqn and distributed are)")
@@ -87,15 +104,18 @@ def cmd_train(args) -> int:
     try:
         result = train_run(task, utilities, steps=args.steps, seed=args.seed, config=config, support=support,
                            out=args.out, tensorboard=args.tensorboard, progress=not args.no_progress,
-                           algorithm=algo,
+                           algorithm=None if conditioning is not None else algo, conditioning=conditioning,
                            should_stop=lambda: stop["requested"], resumable=True, resume=args.resume)
     except KeyboardInterrupt:
         print(f"interrupted; the last complete checkpoint in {args.out} is loadable", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         signal.signal(signal.SIGINT, previous)
+    if conditioning is not None:
+        print(f"conditioned on {conditioning.spec}; evaluated at {len(result.evaluations)} probe utilities:")
     for ev in result.evaluations:
-        print(f"learner {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f}, softmax ESR {ev.softmax.esr:.4f}, "
+        who = "probe" if conditioning is not None else "learner"
+        print(f"{who} {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f}, softmax ESR {ev.softmax.esr:.4f}, "
               f"optimum {ev.optimum:.4f}, fraction {ev.fraction_greedy:.4f}")
     print(f"checkpoint: {args.out} ({result.agent.steps} steps)")
     return EXIT_INTERRUPTED if result.interrupted else 0

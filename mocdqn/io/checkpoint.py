@@ -37,7 +37,7 @@ from ..envs import TaskError, make_task
 from ..learn.agent import Agent, network_dims
 from ..learn.config import Config, ConfigError
 from ..learn.network import DistributionNetwork
-from ..utilities import UtilityError
+from ..utilities import UtilityError, condition
 from ..utilities import utility as make_utility
 from ..version import __version__
 from .files import atomic_write_bytes
@@ -88,6 +88,7 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
         "objective_names": list(agent.task.objective_names),
         "action_names": list(agent.task.action_names),
         "utilities": [u.to_json() for u in agent.utilities],
+        "conditioning": None if agent.conditioning is None else agent.conditioning.to_json(),
         "support": agent.support.to_json(),
         "config": agent.config.to_json(),
         "network": {"n_learners": agent.n_learners, "n_inputs": agent.n_inputs, "n_actions": agent.task.n_actions,
@@ -176,6 +177,7 @@ def load_with_target(directory: str | Path) -> tuple[Agent, DistributionNetwork 
         support = Support.from_json(cfg["support"])
         utilities = [make_utility(u, n_objectives=task.n_objectives) for u in cfg["utilities"]]
         config = Config.from_json(cfg["config"])
+        conditioning = None if cfg.get("conditioning") is None else condition(cfg["conditioning"], task.n_objectives)
     except (TaskError, SupportError, UtilityError, ConfigError, TypeError) as e:
         raise CheckpointError(f"{cpath}: {e}") from None
     weights_name = Path(str(cfg["weights"])).name  # never follow a path out of the directory
@@ -190,7 +192,7 @@ def load_with_target(directory: str | Path) -> tuple[Agent, DistributionNetwork 
         tensors = st_load(blob)
     except (SafetensorError, ValueError, RuntimeError) as e:
         raise CheckpointError(f"{wpath}: not a readable safetensors file ({e})") from None
-    dims = network_dims(task, support, len(utilities), config)
+    dims = network_dims(task, support, len(utilities), config, conditioning)
     net_cfg = cfg["network"]
     if not isinstance(net_cfg, dict):
         raise CheckpointError(f"{cpath}: 'network' must be an object, got {type(net_cfg).__name__}")
@@ -209,8 +211,9 @@ def load_with_target(directory: str | Path) -> tuple[Agent, DistributionNetwork 
     if target_sd:
         _check_state(shapes, target_sd, wpath)
     try:
-        agent = Agent(task, support, utilities, config, seed=int(cfg.get("seed", 0)), steps=int(cfg.get("steps", 0)),
-                      algorithm=cfg.get("algorithm"), metadata=cfg.get("metadata"))
+        agent = Agent(task, support, [] if conditioning is not None else utilities, config, seed=int(cfg.get("seed", 0)),
+                      steps=int(cfg.get("steps", 0)), algorithm=cfg.get("algorithm"), metadata=cfg.get("metadata"),
+                      conditioning=conditioning)
     except (TypeError, ValueError) as e:
         raise CheckpointError(f"{cpath}: {e}") from None
     agent.network.load_state_dict(online)

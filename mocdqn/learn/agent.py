@@ -21,7 +21,7 @@ import torch
 
 from .. import algorithms
 from ..core import Support
-from ..utilities import Utility, UtilityStack, evaluate_many
+from ..utilities import Conditioning, Utility, UtilityStack, condition, evaluate_many
 from ..utilities import utility as make_utility
 from .config import Config
 from .network import DistributionNetwork
@@ -94,10 +94,13 @@ def time_feature_count(task, config: Config) -> int:
     return 1
 
 
-def network_dims(task, support: Support, n_learners: int, config: Config) -> dict:
+def network_dims(task, support: Support, n_learners: int, config: Config,
+                 conditioning: Conditioning | None = None) -> dict:
     """The `DistributionNetwork` arguments of an agent; a checkpoint's weights are checked against
     them before any network is allocated."""
-    return {"n_learners": n_learners, "n_in": task.n_features + task.n_objectives + time_feature_count(task, config),
+    n_theta = conditioning.dim if conditioning is not None else 0
+    return {"n_learners": n_learners,
+            "n_in": task.n_features + task.n_objectives + time_feature_count(task, config) + n_theta,
             "n_actions": task.n_actions, "n_atoms": support.n_total, "hidden": tuple(config.hidden)}
 
 
@@ -122,15 +125,18 @@ class ReturnDistribution:
     expected_utility: np.ndarray    # [A]     E[u(G_acc + gamma^t Z(s, a))]
     greedy_action: int
     learner: int                    # which learner's distributions these are
-    learner_utility: Utility        # the utility that learner was trained for
+    learner_utility: Utility        # the utility that learner was trained for (a conditioned agent: the one whose
+                                    # parameters its network was given)
     utility: Utility                # the utility that scored the actions
-    answered_by: str                # "learner" (trained for it), "nearest-learner" or "rescalarised"
+    answered_by: str                # "learner" (trained for it), "conditioned" (a conditioned agent, inside its
+                                    # ranges), "nearest-learner", "nearest-conditioned" or "rescalarised"
     accrued: np.ndarray             # [d]
     t: int
     legal: np.ndarray               # [A] bool: actions allowed at this state (greedy_action is one of them)
     support: Support
     objective_names: tuple[str, ...]
     action_names: tuple[str, ...]
+    caveat: str | None = None       # why a conditioned agent's answer is not its own (the utility is outside its ranges)
 
     def marginal(self, action: int, objectives: Sequence[int]) -> np.ndarray:
         """Marginal over ``objectives`` of action's distribution, ``[n_o0, n_o1, ...]``."""
@@ -147,6 +153,7 @@ class ReturnDistribution:
             "learner_utility": self.learner_utility.to_json(),
             "utility": self.utility.to_json(),
             "answered_by": self.answered_by,
+            "caveat": self.caveat,
             "greedy_action": self.greedy_action,
             "actions": [
                 {"action": a, "name": self.action_names[a], "legal": bool(self.legal[a]),
@@ -168,9 +175,18 @@ class Agent:
 
     def __init__(self, task, support: Support, utilities: Sequence[Utility], config: Config,
                  network: DistributionNetwork | None = None, *, seed: int = 0, steps: int = 0,
-                 algorithm: str | None = None, metadata: dict | None = None):
+                 algorithm: str | None = None, metadata: dict | None = None,
+                 conditioning: Conditioning | str | None = None):
         if support.n_objectives != task.n_objectives:
             raise ValueError(f"support: has {support.n_objectives} objectives, the task has {task.n_objectives}")
+        #: a conditioned agent: one network, ``Z(s, a | G_acc, t, theta)`` for every theta of these ranges
+        self.conditioning = None if conditioning is None else condition(conditioning, task.n_objectives)
+        if self.conditioning is not None:
+            if utilities and [make_utility(u, task.n_objectives) for u in utilities] != [self.conditioning.home]:
+                raise ValueError("utilities: a conditioned agent has one network; leave utilities empty (its learner "
+                                 "is the conditioning's centre, " + self.conditioning.home.spec + ")")
+            utilities = [self.conditioning.home]
+            algorithm = "conditioned"
         if not utilities:
             raise ValueError("utilities: at least one utility is needed")
         self.task = task
@@ -182,10 +198,10 @@ class Agent:
         self.config = config
         self.seed = seed
         self.steps = steps
-        self.algorithm = algorithms.choose(algorithm, len(self.utilities))
+        self.algorithm = "conditioned" if self.conditioning is not None else algorithms.choose(algorithm, len(self.utilities))
         self.metadata = dict(metadata or {})
         self.n_time_features = time_feature_count(task, config)
-        dims = network_dims(task, support, len(self.utilities), config)
+        dims = network_dims(task, support, len(self.utilities), config, self.conditioning)
         self.n_inputs = dims["n_in"]
         if network is None:
             network = DistributionNetwork(**dims, generator=torch.Generator().manual_seed(seed))
@@ -220,6 +236,15 @@ class Agent:
         re-scored by the requested utility (``"nearest-learner"``), or, with no learner of
         that family, learner 0's distributions are re-scalarised (``"rescalarised"``).
         """
+        if self.conditioning is not None:
+            if learner not in (None, 0):
+                raise ValueError(f"learner: a conditioned agent has one learner, 0; got {learner}")
+            if utility is None:
+                return 0, self.utilities[0], "conditioned"
+            u = make_utility(utility, self.task.n_objectives)
+            if self.conditioning.outside(u) is None:
+                return 0, u, "conditioned"
+            return 0, u, "nearest-conditioned" if u.name == self.conditioning.name else "rescalarised"
         if learner is not None:
             if not (0 <= learner < self.n_learners):
                 raise ValueError(f"learner: must be in 0..{self.n_learners - 1}, got {learner}")
@@ -237,9 +262,37 @@ class Agent:
             return best, u, "nearest-learner"
         return 0, u, "rescalarised"
 
+    def theta_for(self, utility=None) -> np.ndarray | None:
+        """A conditioned agent's ``theta [dim]`` for ``utility`` (its own parameters inside the ranges, else the
+        nearest point of the ranges; the centre for None or another family); None for an unconditioned agent."""
+        if self.conditioning is None:
+            return None
+        return self.conditioning.center() if utility is None else self.conditioning.nearest(utility)
+
+    def caveat(self, utility=None) -> str | None:
+        """Why ``utility`` is not answered by a policy learned for it, or None when it is."""
+        if utility is None:
+            return None
+        if self.conditioning is not None:
+            reason = self.conditioning.outside(utility)
+            if reason is None:
+                return None
+            return (f"{reason}: answered by the policy conditioned on the nearest trained parameters, "
+                    f"{self.conditioning.utility_of(self.conditioning.nearest(utility)).spec}, re-scored by this utility")
+        return None
+
+    def atom_utilities(self, accrued: torch.Tensor, t: torch.Tensor, theta=None) -> torch.Tensor:
+        """Every learner's utility of every episode return ``G_acc + gamma^t z``: ``[M, B, K]``; for a
+        conditioned agent with ``theta [B, dim]``, each sample's own ``u_theta`` (``[1, B, K]``)."""
+        if theta is not None and self.conditioning is not None:
+            return self.conditioning.evaluate(translated_atoms(self.atoms, accrued, t, self.gamma), theta)[None]
+        return atom_utilities(self.utility_stack, self.atoms, accrued, t, self.gamma)
+
     # ---------------------------------------------------------------- inference
-    def features(self, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray) -> torch.Tensor:
-        """Network input ``[B, n_features + d + n_time]``: observation encoding, accrued return, time.
+    def features(self, obs: np.ndarray, accrued: np.ndarray, t: np.ndarray, theta=None) -> torch.Tensor:
+        """Network input ``[B, n_features + d + n_time (+ dim theta)]``: observation encoding, accrued return,
+        time and, for a conditioned agent, the utility's parameters ``theta [B, dim]`` (default: the ranges'
+        centre) scaled to [-1, 1] by their ranges.
 
         Time enters as ``t / horizon``, or with ``time_features="onehot"`` one-hot over
         ``0..horizon``, or with ``"thermometer"`` as ``[t >= 1, ..., t >= horizon]``:
@@ -259,7 +312,13 @@ class Agent:
         else:
             tt = torch.zeros(len(t_np), self.n_time_features)
             tt[torch.arange(len(t_np)), torch.as_tensor(np.minimum(t_np, self.task.horizon), dtype=torch.long)] = 1.0
-        return torch.cat([enc, acc, tt], dim=1)
+        if self.conditioning is None:
+            return torch.cat([enc, acc, tt], dim=1)
+        if theta is None:
+            theta = self.conditioning.center()[None]
+        theta = np.broadcast_to(np.asarray(theta, dtype=np.float64).reshape(-1, self.conditioning.dim),
+                                (len(t_np), self.conditioning.dim))
+        return torch.cat([enc, acc, tt, torch.from_numpy(self.conditioning.inputs(theta))], dim=1)
 
     def probs(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:
         """Distributions ``[M, B, A, K]`` (or ``[B, A, K]`` for one learner)."""
@@ -270,16 +329,25 @@ class Agent:
         return torch.as_tensor(self.task.legal_actions(np.asarray(obs)))
 
     def scores(self, obs, accrued, t, utilities: Sequence[Utility] | None = None,
-               learner: int | None = None) -> torch.Tensor:
+               learner: int | None = None, theta=None) -> torch.Tensor:
         """Expected utility ``[M, B, A]`` of every learner's actions at a batch of decision points
-        (``-inf`` for illegal actions); with ``learner``, that learner's only, ``[B, A]``."""
+        (``-inf`` for illegal actions); with ``learner``, that learner's only, ``[B, A]``.
+
+        A conditioned agent answers ``utilities=[u]`` with the policy conditioned on u's parameters
+        (:meth:`theta_for`), and ``theta [B, dim]`` with each row's own ``u_theta``."""
         obs = np.asarray(obs)
         accrued_t = torch.as_tensor(np.asarray(accrued, dtype=np.float32))
         t_t = torch.as_tensor(np.asarray(t))
         with torch.no_grad():
-            p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy()), learner)
-            stack = utilities or (self.utility_stack if learner is None else self._learner_stacks[learner])
-            u = atom_utilities(stack, self.atoms, accrued_t, t_t, self.gamma).to(p.dtype)       # [M, B, K]
+            per_row = theta is not None and self.conditioning is not None and not utilities
+            if self.conditioning is not None and theta is None:
+                theta = self.theta_for(utilities[0] if utilities else None)
+            p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy(), theta), learner)
+            if per_row:
+                u = self.atom_utilities(accrued_t, t_t, np.asarray(theta).reshape(len(obs), -1)).to(p.dtype)
+            else:
+                stack = utilities or (self.utility_stack if learner is None else self._learner_stacks[learner])
+                u = atom_utilities(stack, self.atoms, accrued_t, t_t, self.gamma).to(p.dtype)   # [M, B, K]
             q = torch.einsum("mbak,mbk->mba", p if learner is None else p[None], u)
             if learner is not None:
                 q = q[0]
@@ -299,7 +367,8 @@ class Agent:
         idx, u, how = self.resolve(utility, learner)
         obs_b = np.asarray(obs)[None]
         with torch.no_grad():
-            p = self.probs(self.features(obs_b, acc[None], np.array([t])), learner=idx)[0]       # [A, K]
+            x = self.features(obs_b, acc[None], np.array([t]), self.theta_for(u if utility is not None else None))
+            p = self.probs(x, learner=idx)[0]                                                       # [A, K]
             ret = translated_atoms(self.atoms, torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma)
             q = expected_utilities(p[None, None], ret, [u])[0, 0]                                  # [A]
         probs = p.double().numpy()
@@ -309,9 +378,11 @@ class Agent:
         return ReturnDistribution(
             probs=probs, atoms=self.support.atoms, expected_return=expected, expected_utility=q_np,
             greedy_action=int(np.argmax(np.where(legal, q_np, -np.inf))), learner=idx,
-            learner_utility=self.utilities[idx], utility=u,
+            learner_utility=self.utilities[idx] if self.conditioning is None else
+            self.conditioning.utility_of(self.theta_for(u if utility is not None else None)), utility=u,
             answered_by=how, accrued=acc.astype(np.float64), t=t, legal=legal, support=self.support,
-            objective_names=tuple(self.task.objective_names), action_names=tuple(self.task.action_names))
+            objective_names=tuple(self.task.objective_names), action_names=tuple(self.task.action_names),
+            caveat=self.caveat(u if utility is not None else None))
 
     def act(self, obs, accrued=None, t: int = 0, greedy: bool = True, utility=None, learner: int | None = None,
             rng: np.random.Generator | None = None) -> int:
@@ -335,6 +406,7 @@ class Agent:
             "config": self.config.to_json(),
             "steps": self.steps,
             "seed": self.seed,
+            "conditioning": None if self.conditioning is None else self.conditioning.to_json(),
         }
 
 

@@ -54,6 +54,8 @@ class Config:
     """Importance-sampling exponent beta of prioritised replay at the start; it anneals to 1 over the training budget."""
     relabel_fraction: Real(0.0, 1.0) = 0.0
     """Fraction of each batch whose accumulated return and time are taken from another random transition (valid: the dynamics ignore them; see mocdqn.learn.replay)."""
+    theta_relabel_fraction: Real(0.0, 1.0) = 0.5
+    """Conditioned agents: fraction of each batch whose utility parameters theta are drawn afresh from the trained ranges (the rest keep the behaviour theta of their episode)."""
     tau: Real(0.0, 1.0, lo_open=True) = 0.01
     """Soft target update rate: theta' <- tau * theta + (1 - tau) * theta'."""
     double_dqn: Annotated[bool, Field(strict=True)] = False

@@ -24,6 +24,7 @@ class Batch:
     dones: np.ndarray        # [B] 1.0 where the episode ended (terminated or reached the horizon)
     relabelled: np.ndarray   # [B] bool: accrued return and time taken from another transition
     weights: np.ndarray | None = None  # [B] importance weights of a prioritised draw (None: uniform)
+    theta: np.ndarray | None = None    # [B, dim] a conditioned agent's utility parameters per sample (None: not conditioned)
 
 
 class ReplayBuffer:
@@ -39,8 +40,12 @@ class ReplayBuffer:
     seen: the early, on-time visits that a deadline utility rewards are the rarest ones.
     """
 
-    def __init__(self, capacity: int, obs_shape: tuple[int, ...], n_objectives: int, horizon: int | None = None):
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], n_objectives: int, horizon: int | None = None,
+                 theta_dim: int = 0):
         self.capacity = capacity
+        #: a conditioned agent's behaviour parameters theta of each row's episode (``theta_dim`` > 0)
+        self.theta_dim = theta_dim
+        self.theta = np.zeros((capacity, theta_dim), dtype=np.float64)
         self.horizon = horizon
         self.obs = np.zeros((capacity, *obs_shape), dtype=np.float32)
         self.next_obs = np.zeros((capacity, *obs_shape), dtype=np.float32)
@@ -70,10 +75,12 @@ class ReplayBuffer:
                        np.asarray(next_obs)[None], [bool(done)], [bool(done if terminated is None else terminated)],
                        [stream])
 
-    def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams) -> None:
+    def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams, theta=None) -> None:
         """Transitions of several streams at once, in the given order (one row each)."""
         n = len(actions)
         rows = (self.position + np.arange(n)) % self.capacity
+        if self.theta_dim:
+            self.theta[rows] = theta
         self.obs[rows] = obs
         self.accrued[rows] = accrued
         self.t[rows] = t
@@ -106,10 +113,14 @@ class ReplayBuffer:
 
     _ARRAYS = ("obs", "next_obs", "accrued", "t", "actions", "rewards", "dones", "terminated", "cut", "next_offset")
 
+    def _stored(self) -> tuple[str, ...]:
+        """The arrays :meth:`state` keeps: every row's, and a conditioned run's thetas."""
+        return self._ARRAYS + (("theta",) if self.theta_dim else ())
+
     def state(self) -> tuple[dict[str, np.ndarray], dict]:
         """The stored rows (arrays, for safetensors) and the counters (JSON), for resuming."""
         n = self.size
-        return ({f"replay.{k}": getattr(self, k)[:n].copy() for k in self._ARRAYS},
+        return ({f"replay.{k}": getattr(self, k)[:n].copy() for k in self._stored()},
                 {"capacity": self.capacity, "size": self.size, "position": self.position})
 
     def load_state(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
@@ -119,7 +130,7 @@ class ReplayBuffer:
         n, position = int(meta["size"]), int(meta["position"])
         if not (0 <= n <= self.capacity and 0 <= position < max(1, self.capacity) and (n == self.capacity or position == n)):
             raise ValueError(f"replay: inconsistent stored size {n} / position {position} for capacity {self.capacity}")
-        for k in self._ARRAYS:
+        for k in self._stored():
             a = arrays.get(f"replay.{k}")
             own = getattr(self, k)
             if a is None or a.shape != (n, *own.shape[1:]):
@@ -146,7 +157,7 @@ class ReplayBuffer:
             ended = self.terminated[idx] | (t + 1 >= self.horizon)
             dones = np.where(relabelled, ended.astype(np.float32), dones)
         return Batch(idx, self.obs[idx], accrued, t, self.actions[idx], self.rewards[idx],
-                     self.next_obs[idx], dones, relabelled, weights)
+                     self.next_obs[idx], dones, relabelled, weights, self.theta[idx] if self.theta_dim else None)
 
 
 class PrioritizedReplayBuffer(ReplayBuffer):
@@ -163,8 +174,8 @@ class PrioritizedReplayBuffer(ReplayBuffer):
     """
 
     def __init__(self, capacity: int, obs_shape: tuple[int, ...], n_objectives: int, horizon: int | None = None,
-                 alpha: float = 0.6, epsilon: float = 1e-3):
-        super().__init__(capacity, obs_shape, n_objectives, horizon)
+                 alpha: float = 0.6, epsilon: float = 1e-3, theta_dim: int = 0):
+        super().__init__(capacity, obs_shape, n_objectives, horizon, theta_dim)
         self.alpha, self.epsilon = float(alpha), float(epsilon)
         self.leaves = 1 << max(0, int(capacity - 1).bit_length())
         self.tree = np.zeros(2 * self.leaves, dtype=np.float64)
@@ -177,9 +188,9 @@ class PrioritizedReplayBuffer(ReplayBuffer):
             nodes = np.unique(nodes // 2)
             self.tree[nodes] = self.tree[2 * nodes] + self.tree[2 * nodes + 1]
 
-    def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams) -> None:
+    def add_batch(self, obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams, theta=None) -> None:
         start = self.position
-        super().add_batch(obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams)
+        super().add_batch(obs, accrued, t, actions, rewards, next_obs, dones, terminated, streams, theta)
         rows = np.unique((start + np.arange(len(actions))) % self.capacity)
         self._set(rows, np.full(len(rows), self.max_priority ** self.alpha))
 

@@ -15,12 +15,12 @@ import numpy as np
 import torch
 
 from ..core import project
-from .agent import Agent, atom_utilities, mask_illegal
+from .agent import Agent, mask_illegal
 from .replay import Batch, ReplayBuffer
 
 
 def bootstrap_choice(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor,
-                     legal: torch.Tensor | None, across_learners: bool) -> tuple[torch.Tensor, torch.Tensor]:
+                     legal: torch.Tensor | None, across_learners: bool, theta=None) -> tuple[torch.Tensor, torch.Tensor]:
     """Every learner's bootstrap choice at the next states: ``(source [M, B], a_star [M, B])``.
 
     Own (the paper): learner m bootstraps from its own distributions, ``source = m``, with
@@ -33,16 +33,20 @@ def bootstrap_choice(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor
     return of a policy at least as good for u_m as every learner's (own included), so a
     continuation one learner has found reaches the others at once instead of through their
     own slow bootstraps. Ties keep the learner's own continuation.
+
+    A conditioned agent (``theta [B, dim]``) bootstraps each sample with its own theta's greedy action
+    under its own ``u_theta``.
     """
-    source, a_star, _ = _choices(agent, p_select, accrued, t, legal, across_learners)
+    source, a_star, _ = _choices(agent, p_select, accrued, t, legal, across_learners, theta)
     return source, a_star
 
 
 def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor,
-             legal: torch.Tensor | None, across_learners: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+             legal: torch.Tensor | None, across_learners: bool, theta=None
+             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`bootstrap_choice` and each learner's own greedy action ``[M, B]``, from one utility evaluation."""
     M, B, A, K = p_select.shape
-    u = atom_utilities(agent.utility_stack, agent.atoms, accrued, t, agent.gamma).to(p_select.dtype)  # [M, B, K]
+    u = agent.atom_utilities(accrued, t, theta).to(p_select.dtype)                                # [M, B, K]
     if not across_learners:
         q = torch.einsum("mbak,mbk->mba", p_select, u)
         if legal is not None:
@@ -63,7 +67,7 @@ def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: tor
 
 def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tensor, next_accrued: torch.Tensor,
                         t_next: torch.Tensor, rewards: torch.Tensor, dones: torch.Tensor,
-                        legal_next: torch.Tensor | None = None, across_learners: bool = False
+                        legal_next: torch.Tensor | None = None, across_learners: bool = False, theta=None
                         ) -> tuple[torch.Tensor, torch.Tensor]:
     """Alg. 3, lines 4-6, for every learner: bootstrap action and projected target.
 
@@ -74,13 +78,14 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
         next_accrued: ``[B, d]`` ``G_acc + gamma^t r``; t_next: ``[B]`` ``t + 1``.
         rewards: ``[B, d]``; dones: ``[B]`` 1 where the episode ended.
         legal_next: ``[B, A]`` legal actions at s', or None (all legal).
+        theta: ``[B, dim]`` a conditioned agent's utility parameters per sample, or None.
     Returns:
         ``a_star [M, B]`` and ``target [M, B, K]``: ``Phi(r + gamma Z(s', a*))`` with
         ``a* = argmax_a E u_m(G'_acc + gamma^(t+1) z)``, ``z ~ p_select(s', a)``.
     """
     M, B, _, K = p_next.shape
     gamma = agent.gamma
-    source, a_star = bootstrap_choice(agent, p_select, next_accrued, t_next, legal_next, across_learners)
+    source, a_star = bootstrap_choice(agent, p_select, next_accrued, t_next, legal_next, across_learners, theta)
     p_star = p_next[source, torch.arange(B)[None, :].expand(M, B), a_star]          # [M, B, K]
     discounts = (gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]).expand(B, -1)
     target = project(p_star, rewards, discounts, agent.support)                   # kernels shared by the M learners
@@ -148,11 +153,13 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     obs_all = np.concatenate(obs_seq)
     acc_all = torch.cat(acc_seq)
     t_all = torch.cat(t_seq)
-    x = agent.features(obs_all, acc_all.numpy(), t_all.numpy())
+    theta_all = None if batch.theta is None else np.tile(batch.theta, (n, 1))           # each sample's own theta
+    x = agent.features(obs_all, acc_all.numpy(), t_all.numpy(), theta_all)
     p_all = torch.softmax(target_net(x), dim=-1)                                 # [M, nB, A, K]
     p_sel = torch.softmax(select_net(x), dim=-1) if select_net is not None else p_all
     legal_all = agent.legal(obs_all) if agent.task.has_action_mask else None
-    source_all, a_all, greedy = _choices(agent, p_sel, acc_all, t_all, legal_all, across_learners)  # [M, nB]
+    source_all, a_all, greedy = _choices(agent, p_sel, acc_all, t_all, legal_all, across_learners,
+                                         theta_all)                                         # [M, nB]
     greedy = greedy.view(M, n, B)                                                # [M, n, B]: each learner's own
     # h = rewards kept per learner: 1 + the leading run of k >= 1 whose stored action is greedy
     keep = torch.ones(M, B, dtype=torch.bool)

@@ -14,6 +14,7 @@ The trainer does not evaluate: whoever runs it passes an ``evaluate(agent)`` cal
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -60,11 +61,16 @@ class Trainer:
         self.envs = [agent.task.make_env() for _ in range(self.n_envs)]
         first = [self.envs[i].reset(seed=seed + 7_919 * i)[0] for i in range(self.n_envs)]
         self.obs_shape = np.asarray(first[0]).shape
+        #: a conditioned agent's ranges: each episode's behaviour follows one theta drawn from them
+        self.conditioning = agent.conditioning
+        theta_dim = 0 if self.conditioning is None else self.conditioning.dim
         if self.config.prioritized_replay > 0:
             self.replay = PrioritizedReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives,
-                                                  agent.task.horizon, alpha=self.config.prioritized_replay)
+                                                  agent.task.horizon, alpha=self.config.prioritized_replay,
+                                                  theta_dim=theta_dim)
         else:
-            self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives, agent.task.horizon)
+            self.replay = ReplayBuffer(self.config.buffer_size, self.obs_shape, agent.task.n_objectives, agent.task.horizon,
+                                       theta_dim=theta_dim)
         self.gamma_np = np.asarray(agent.task.gamma, dtype=np.float64)
         d = agent.task.n_objectives
         # the state of every environment's episode in progress
@@ -74,6 +80,8 @@ class Trainer:
         # an ongoing temporally-extended exploration per environment
         self._repeat_action = np.zeros(self.n_envs, dtype=np.int64)
         self._repeat_left = np.zeros(self.n_envs, dtype=np.int64)
+        # every environment's episode's theta (a conditioned agent's behaviour utility)
+        self._theta = self.conditioning.sample(self.rng, self.n_envs) if self.conditioning is not None else None
         self.episodes = 0
         self.gradient_steps = 0
         self.total_steps = 1  # set by run(); used by the exploration schedule
@@ -142,7 +150,8 @@ class Trainer:
             greedy_rows.append(i)
         if greedy_rows:
             rows = np.asarray(greedy_rows)
-            q = agent.scores(obs[rows], self._accrued[rows], self._t[rows])                 # [M, g, A]
+            theta = None if self._theta is None else self._theta[rows]
+            q = agent.scores(obs[rows], self._accrued[rows], self._t[rows], theta=theta)    # [M, g, A]
             q = q[torch.as_tensor(learners[rows]), torch.arange(len(rows))]                 # [g, A]
             pi = softmax_policy(q.double(), cfg.temperature, 0.0).numpy()
             draws = self.rng.random(len(rows))
@@ -172,7 +181,7 @@ class Trainer:
             terminated[i] = bool(term)
             dones[i] = bool(term or trunc)
         self.replay.add_batch(self._obs[:n], self._accrued[:n], self._t[:n], actions, rewards, next_obs, dones,
-                              terminated, np.arange(n))
+                              terminated, np.arange(n), None if self._theta is None else self._theta[:n])
         self._accrued[:n] += self.gamma_np[None, :] ** self._t[:n, None] * rewards
         self._t[:n] += 1
         self._obs[:n] = next_obs
@@ -185,6 +194,8 @@ class Trainer:
             self._accrued[i] = 0.0
             self._t[i] = 0
             self._repeat_left[i] = 0
+            if self._theta is not None:
+                self._theta[i] = self.conditioning.sample(self.rng, 1)[0]
         return infos
 
     # --------------------------------------------------------------- update
@@ -200,12 +211,12 @@ class Trainer:
             rewards = torch.as_tensor(batch.rewards)
             dones = torch.as_tensor(batch.dones)
             next_accrued = torch.as_tensor(batch.accrued) + gamma[None, :] ** t.float()[:, None] * rewards
-            x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1)
+            x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1, batch.theta)
             p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
             p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
             legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
             _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
-                                            across_learners=cfg.bootstrap_from == "all")
+                                            across_learners=cfg.bootstrap_from == "all", theta=batch.theta)
             return target
 
     @property
@@ -242,7 +253,7 @@ class Trainer:
 
     def _prepare(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         """What a gradient step needs before it touches the online network: targets and input features."""
-        return self.targets(batch), self.agent.features(batch.obs, batch.accrued, batch.t)
+        return self.targets(batch), self.agent.features(batch.obs, batch.accrued, batch.t, batch.theta)
 
     def update(self, batch: Batch) -> UpdateStats:
         """Algorithm 3 for all M learners at once on one shared batch."""
@@ -254,7 +265,7 @@ class Trainer:
         ``x``: the batch's network input, if already computed."""
         agent, cfg = self.agent, self.config
         if x is None:
-            x = agent.features(batch.obs, batch.accrued, batch.t)
+            x = agent.features(batch.obs, batch.accrued, batch.t, batch.theta)
         a = torch.as_tensor(batch.actions)
         if self.taken_action_logits:
             logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]
@@ -280,14 +291,24 @@ class Trainer:
         return UpdateStats(loss_per.detach().numpy(), norms)
 
     def sample(self, step: int) -> Batch:
-        """One shared batch: uniform, or prioritised with the importance exponent annealed to 1."""
+        """One shared batch: uniform, or prioritised with the importance exponent annealed to 1.
+
+        For a conditioned agent a fraction ``theta_relabel_fraction`` of the batch takes a fresh theta
+        drawn from the ranges (the dynamics do not depend on theta, so every transition is one of every
+        theta-greedy policy's MDP); the rest keep their episode's behaviour theta."""
         cfg = self.config
         if isinstance(self.replay, PrioritizedReplayBuffer):
             frac = min(1.0, step / max(1, self.total_steps))
             beta = cfg.priority_correction + frac * (1.0 - cfg.priority_correction)
             idx, weights = self.replay.draw(cfg.batch_size, self.rng, beta)
-            return self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction, idx=idx, weights=weights)
-        return self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction)
+            batch = self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction, idx=idx, weights=weights)
+        else:
+            batch = self.replay.sample(cfg.batch_size, self.rng, cfg.relabel_fraction)
+        if self.conditioning is not None and cfg.theta_relabel_fraction > 0:
+            fresh = self.rng.random(len(batch.actions)) < cfg.theta_relabel_fraction
+            theta = np.where(fresh[:, None], self.conditioning.sample(self.rng, len(batch.actions)), batch.theta)
+            batch = dataclasses.replace(batch, theta=theta)
+        return batch
 
     def _set_learning_rate(self, step: int) -> None:
         cfg = self.config
@@ -387,6 +408,8 @@ class Trainer:
         self._accrued[:] = 0.0
         self._t[:] = 0
         self._repeat_action[:], self._repeat_left[:] = 0, 0
+        if self._theta is not None:
+            self._theta = self.conditioning.sample(self.rng, self.n_envs)
 
     # ----------------------------------------------------------------- loop
     def run(self, steps: int, *, on_step: Callable[[int, Trainer], None] | None = None,
@@ -438,7 +461,9 @@ def _multiples(after: int, upto: int, every: int) -> int:
 
 
 def new_agent(task, utilities: Sequence, config: Config, support: Support | None = None, seed: int = 0,
-              algorithm: str | None = None) -> Agent:
+              algorithm: str | None = None, conditioning=None) -> Agent:
+    """A fresh agent: one learner per utility, or with ``conditioning`` (a
+    :class:`~mocdqn.utilities.Conditioning` or its spec) one network conditioned on its ranges."""
     if support is None:
         support = Support(**task.default_support())
-    return Agent(task, support, list(utilities), config, seed=seed, algorithm=algorithm)
+    return Agent(task, support, list(utilities), config, seed=seed, algorithm=algorithm, conditioning=conditioning)

@@ -33,6 +33,7 @@ from __future__ import annotations
 import ast
 import math
 import re
+import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -49,6 +50,7 @@ __all__ = [
     "ExprError",
     "ParsedExpr",
     "compile_expr",
+    "compile_expr_batched",
     "free_names",
     "is_variable_name",
     "parse_expr",
@@ -360,6 +362,17 @@ def free_names(source: str) -> tuple[str, ...]:
 _Node = Callable[[torch.Tensor], torch.Tensor]
 
 
+class _Named:
+    """A named number given at call time (a tensor per sample, see :func:`compile_expr_batched`), read from
+    the calling thread's own values, so that two threads may evaluate one compiled expression at once."""
+
+    def __init__(self, name: str, values: threading.local):
+        self.name, self._values = name, values
+
+    def read(self, r: torch.Tensor) -> torch.Tensor:
+        return self._values.current[self.name]
+
+
 def _num(t: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
     """Booleans join arithmetic as 0/1."""
     return t.to(dtype) if t.dtype == torch.bool else t
@@ -402,7 +415,7 @@ _COMPARE_FNS = {
 }
 
 
-def _compile_node(node: ast.expr, params: Mapping[str, float]) -> _Node:
+def _compile_node(node: ast.expr, params: Mapping[str, float | _Named]) -> _Node:
     """Turn an already validated node into a closure of torch ops."""
     if isinstance(node, ast.Constant):
         return _constant(node.value)
@@ -410,7 +423,10 @@ def _compile_node(node: ast.expr, params: Mapping[str, float]) -> _Node:
         match = _VARIABLE.fullmatch(node.id)
         if match:
             return _variable(int(match.group(1)))
-        return _constant(float(params[node.id]))
+        value = params[node.id]
+        if isinstance(value, _Named):
+            return value.read
+        return _constant(float(value))
     if isinstance(node, ast.BinOp):
         left = _compile_node(node.left, params)
         if isinstance(node.op, ast.Pow):
@@ -552,6 +568,44 @@ def compile_expr(
             raise ExprError("returns must be real, got a complex tensor")
         r = returns if returns.is_floating_point() else returns.to(torch.get_default_dtype())
         out = _num(root(r), r.dtype)
+        return out.expand(r.shape[:-1]).contiguous()
+
+    return evaluate
+
+
+def compile_expr_batched(source: str, n_objectives: int | None, params: Mapping[str, float],
+                         given: tuple[str, ...]) -> Callable[..., torch.Tensor]:
+    """Like :func:`compile_expr`, but the named numbers in ``given`` are passed at every call, as tensors
+    that broadcast against ``returns[..., 0]`` (one value per sample: ``[B, 1]`` against ``[B, K, d]``)::
+
+        f = compile_expr_batched("where(r0 >= c, r0, 0)", 2, {}, ("c",))
+        f(returns, c=torch.tensor([[1.0], [2.0]]))
+
+    Every other named number takes its value from ``params``. With each given tensor filled with one
+    value, the result equals :func:`compile_expr` with that value, bit for bit.
+    """
+    values = threading.local()
+    named: dict[str, float | _Named] = dict(_check_params({k: v for k, v in params.items() if k not in given}))
+    for name in given:
+        named[name] = _Named(name, values)
+    parsed = parse_expr(source)
+    missing = [name for name in parsed.param_names if name not in named]
+    if missing:
+        raise ExprError(f"name {missing[0]!r} has no value: give it as a parameter")
+    root = _compile_node(parsed.tree.body, named)
+
+    def evaluate(returns: torch.Tensor, **tensors: torch.Tensor) -> torch.Tensor:
+        if set(tensors) != set(given):
+            raise ExprError(f"named numbers: expected {sorted(given)}, got {sorted(tensors)}")
+        if n_objectives is not None and returns.shape[-1] != n_objectives:
+            raise ExprError(
+                f"returns have {returns.shape[-1]} objectives (last dimension), expected n_objectives={n_objectives}")
+        r = returns if returns.is_floating_point() else returns.to(torch.get_default_dtype())
+        values.current = {k: v.to(r.dtype) for k, v in tensors.items()}
+        try:
+            out = _num(root(r), r.dtype)
+        finally:
+            values.current = {}
         return out.expand(r.shape[:-1]).contiguous()
 
     return evaluate

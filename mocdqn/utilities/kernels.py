@@ -77,7 +77,10 @@ def ideal_distance(returns: torch.Tensor, w: torch.Tensor, ideal: torch.Tensor) 
 
 def nash(returns: torch.Tensor, floor: float | torch.Tensor) -> torch.Tensor:
     """[..., d] -> [...]: sum_j log(max(r_j, floor)); the floor keeps log finite at r_j <= 0."""
-    return torch.maximum(returns, torch.as_tensor(floor, dtype=returns.dtype)).log().sum(dim=-1)
+    floor = torch.as_tensor(floor, dtype=returns.dtype)
+    if floor.ndim:                                     # one floor per sample or learner: [..., 1] against [..., d]
+        floor = floor.unsqueeze(-1)
+    return torch.maximum(returns, floor).log().sum(dim=-1)
 
 
 def dst_debt(returns: torch.Tensor, debt, deadline, fee, penalty) -> torch.Tensor:

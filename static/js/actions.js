@@ -466,7 +466,7 @@ export function createActions(store, api) {
     const s = store.get();
     const wanted = s.sweep;
     if (!wanted) return;
-    const names = sweepParams(s.utilityParsed, s.utilities, s.agentInfo?.support).map((row) => row.name);
+    const names = sweepParams(s.utilityParsed, s.utilities, s.agentInfo?.support, s.agentInfo?.conditioning).map((row) => row.name);
     const missing = [wanted.param, wanted.param2].filter((name) => name && !names.includes(name));
     if (missing.length) {
       const spec = s.utilitySpec ?? s.dist?.utility_spec ?? "";

@@ -5,16 +5,16 @@ import { sliderRange } from "./utilform.js";
  * The scalar parameters of `utility` ({name, params}, as the backend parsed it), with the range a sweep
  * over each starts from (its slider's): [{name, value, span: [lo, hi]}].
  */
-export function sweepParams(utility, utilities, support) {
+export function sweepParams(utility, utilities, support, conditioning = null) {
   if (!utility) return [];
   const schema = (utilities || []).find((x) => x.name === utility.name)?.params || [];
   const rows = schema.filter((row) => row.kind === "scalar").map((row) => {
     const value = utility.params?.[row.name] ?? row.default ?? 0;
-    return { name: row.name, value, span: sliderRange(row, value, support) };
+    return { name: row.name, value, span: sliderRange(row, value, support, conditioning) };
   });
   if (utility.name === "expr") {
     for (const [name, value] of Object.entries(utility.params || {})) {
-      if (name !== "expr" && typeof value === "number") rows.push({ name, value, span: sliderRange(null, value, null) });
+      if (name !== "expr" && typeof value === "number") rows.push({ name, value, span: sliderRange(null, value, null, conditioning, name) });
     }
   }
   return rows;

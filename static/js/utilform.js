@@ -1,13 +1,15 @@
 // Controls for one utility: a family selector and one slider + number input per parameter, built from the
 // schemas of GET /api/utilities. It only reports edits (onChange(utility)); the caller decides when to fetch.
 
-/** A slider step of 1, 2 or 5 x 10^k giving about 100 positions over the range. */
+/**
+ * A slider step of 1, 2, 2.5 or 5 x 10^k: the coarsest that still gives at least 50 positions over the
+ * range (a deadline over 10..25 steps by 0.25, so 14.5 and 17.5 are positions; a debt over 5..23.7 too).
+ */
 export function niceStep(lo, hi) {
   const span = Math.abs(hi - lo) || 1;
-  const raw = span / 100;
-  const power = 10 ** Math.floor(Math.log10(raw));
-  const mantissa = raw / power;
-  return (mantissa < 1.5 ? 1 : mantissa < 3.5 ? 2 : 5) * power;
+  const power = 10 ** Math.floor(Math.log10(span / 50));
+  const steps = [5, 2.5, 2, 1, 0.5].map((m) => m * power);
+  return steps.find((step) => span / step >= 50 - 1e-9) ?? power / 2;
 }
 
 /** The value shown for a vector parameter the utility leaves at its d-dependent default. */
@@ -27,11 +29,25 @@ export function vectorGuess(row, d) {
 }
 
 /**
- * The range a control for a scalar parameter spans: for a threshold, what the agent's support
- * represents; else the schema's suggested range; else one around the value.
+ * The range a control for a scalar parameter spans: for a conditioned agent's ranged parameter, exactly the
+ * trained range; for a threshold, what the agent's support represents; else the schema's suggested range;
+ * else one around the value.
  */
-export function sliderRange(row, value, support) {
-  return thresholdSpan(row?.threshold, support) || row?.range || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+export function sliderRange(row, value, support, conditioning = null, name = row?.name) {
+  return conditionedRange(conditioning, name) || thresholdSpan(row?.threshold, support) || row?.range
+    || [Math.min(0, value), Math.max(1, 2 * Math.abs(value))];
+}
+
+/** [lo, hi] of parameter `name` in a conditioned agent's ranges (AgentInfo.conditioning), or null. */
+export function conditionedRange(conditioning, name) {
+  const range = conditioning?.ranges?.find((r) => r.name === name);
+  if (!range) return null;
+  return range.kind === "simplex" ? [0, 1] : [range.lo, range.hi];
+}
+
+/** "debt 5..23.7, deadline 10..25" for a conditioned agent's ranges. */
+export function rangesText(conditioning) {
+  return (conditioning?.ranges || []).map((r) => (r.kind === "simplex" ? `${r.name} on the simplex` : `${r.name} ${r.lo}..${r.hi}`)).join(", ");
 }
 
 /** The values of sign * r[objective] that a support {v_min, v_max} represents, or null. */
@@ -76,9 +92,10 @@ export class UtilityForm {
    * ({v_min, v_max}, the agent's) bounds the sliders of threshold parameters (the DST debt and
    * deadline) to the returns the agent can represent; a typed value may still go beyond.
    */
-  render(utility, objectiveNames, presets = {}, support = null) {
+  render(utility, objectiveNames, presets = {}, support = null, conditioning = null) {
     this.utility = { name: utility.name, params: { ...(utility.params || {}) } };
     this.support = support;
+    this.conditioning = conditioning;
     this.objectiveNames = objectiveNames;
     this.presets = presets;
     const d = objectiveNames.length;
@@ -97,6 +114,12 @@ export class UtilityForm {
     this.container.append(familyRow);
     const doc = this.utilities.find((u) => u.name === utility.name)?.doc;
     if (doc) this.container.append(node("p", { class: "hint" }, doc.split("\n")[0]));
+    if (conditioning) {
+      const inside = conditioning.name === utility.name;
+      this.container.append(node("p", { class: inside ? "hint conditioned-hint" : "hint conditioned-hint warning", id: "conditioned-ranges" },
+        inside ? `Conditioned agent: every value of ${rangesText(conditioning)} is answered by the policy learned for it; the sliders span exactly these ranges.`
+          : `This agent is conditioned on ${conditioning.spec}; a ${utility.name} utility is answered by re-scoring its policy at the ranges' centre.`));
+    }
 
     for (const row of this.schemaOf(utility.name)) {
       if (row.kind === "expr") this.container.append(this.exprControl(row));
@@ -106,7 +129,7 @@ export class UtilityForm {
         group.append(node("legend", { title: row.description }, `${row.name} — ${row.description}`));
         value.forEach((x, k) =>
           group.append(
-            this.scalarControl(row, x, objectiveNames[k] ?? `#${k}`, (v) => {
+            this.scalarControl({ ...row, rangeName: row.name }, x, objectiveNames[k] ?? `#${k}`, (v) => {
               const current = (this.utility.params[row.name] ?? vectorGuess(row, d)).slice();
               current[k] = v;
               this.utility.params[row.name] = current;
@@ -123,13 +146,21 @@ export class UtilityForm {
         );
       }
     }
-    if (utility.name === "expr") this.container.append(this.namedNumbersControl());
+    if (utility.name === "expr") {
+      this.container.append(this.namedNumbersControl());
+      // a conditioned expr agent's ranged named numbers get sliders over their trained ranges
+      for (const range of (conditioning?.name === "expr" ? conditioning.ranges : [])) {
+        const value = this.utility.params[range.name] ?? (range.lo + range.hi) / 2;
+        this.container.append(this.scalarControl({ name: range.name, description: "named number (conditioned)", default_doc: "the range's centre" },
+          value, range.name, (v) => { this.utility.params[range.name] = v; }, range.name));
+      }
+    }
   }
 
   switchFamily(name) {
     const params = { ...(this.presets[name] || {}) };
     if (name === "expr" && params.expr === undefined) params.expr = this.objectiveNames.map((_, k) => `r${k}`).join(" + ");
-    this.render({ name, params }, this.objectiveNames, this.presets, this.support);
+    this.render({ name, params }, this.objectiveNames, this.presets, this.support, this.conditioning);
     this.emit();
   }
 
@@ -139,7 +170,7 @@ export class UtilityForm {
 
   scalarControl(row, value, label, set, key) {
     const wrap = node("div", { class: "param", title: `${row.description} (default ${row.default_doc})` });
-    const [lo, hi] = sliderRange(row, value, this.support);
+    const [lo, hi] = sliderRange(row, value, this.support, this.conditioning, row.rangeName ?? row.name);
     wrap.append(node("span", { class: "param-name" }, label));
     const slider = node("input", {
       type: "range",

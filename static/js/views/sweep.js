@@ -14,7 +14,7 @@ export function mountSweep(store, actions) {
   function renderControls() {
     const s = store.get();
     if (!s.agentInfo || !s.utilityParsed) return; // a typed or linked spec: once the backend has parsed it
-    const rows = sweepParams(s.utilityParsed, s.utilities, s.agentInfo.support);
+    const rows = sweepParams(s.utilityParsed, s.utilities, s.agentInfo.support, s.agentInfo.conditioning);
     const select = $("sweep-param");
     const select2 = $("sweep-param2");
     const wanted = s.sweep && s.sweep !== applied && rows.some((r) => r.name === s.sweep.param) ? s.sweep : null;

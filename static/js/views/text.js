@@ -8,6 +8,10 @@ export function answeredByText(dist, spec) {
       return `Learner trained for this utility (#${dist.learner}, ${learnerUtility}).`;
     case "nearest-learner":
       return `Nearest learner (#${dist.learner}, its utility ${learnerUtility}), re-scored by the asked utility.`;
+    case "conditioned":
+      return `Conditioned agent: the policy learned for exactly these parameters (${dist.utility_spec ?? learnerUtility}).`;
+    case "nearest-conditioned":
+      return `Outside the trained ranges: the policy conditioned on the nearest trained parameters (${dist.truth?.learner_utility ?? learnerUtility}), re-scored by the asked utility.`;
     case "rescalarised":
       return `Re-scalarised learned distribution of learner #${dist.learner} (${learnerUtility}): one-step policy improvement; may miss the new optimum.`;
     default:

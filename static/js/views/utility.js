@@ -28,7 +28,7 @@ export function mountUtility(store, actions) {
     // The user's own edit (or the backend's reading of it, while a control has the focus) is shown already.
     const editing = container.contains(document.activeElement);
     if (!fresh && (sameUtility(form.utility, utilityParsed) || editing)) return;
-    form.render(utilityParsed, agentInfo.objectives, presetsOf(agentInfo), agentInfo.support);
+    form.render(utilityParsed, agentInfo.objectives, presetsOf(agentInfo), agentInfo.support, agentInfo.conditioning);
     shownFor = agentInfo;
     panel.dataset.rendered = String(rev);
   });
