@@ -122,9 +122,10 @@ def optima(task, specs: list[str], cache: Path) -> dict[str, dict]:
     return known
 
 
-def greedy_values(agent, specs: list[str]) -> np.ndarray:
+def greedy_values(agent, specs: list[str], returns: bool = False):
     """The exact ESR of the agent's greedy policy from the start under each utility (deterministic tasks:
-    the greedy walks of all utilities in lockstep, one network pass per step for all of them)."""
+    the greedy walks of all utilities in lockstep, one network pass per step for all of them); with
+    ``returns``, also the return each walk ends with, ``[N, d]``."""
     import torch
 
     import mocdqn
@@ -137,8 +138,10 @@ def greedy_values(agent, specs: list[str]) -> np.ndarray:
     name = us[0].name
     cond = condition(DST_RANGE if name == "dst-debt" else f"{name}:w=simplex", task.n_objectives)
     thetas = np.stack([cond.nearest(u) if cond.outside(u) is not None else cond.theta_of(u) for u in us])
-    # which learner answers each (a family: the nearest; a conditioned agent: its one network)
+    # which learner answers each (a family: the nearest; a conditioned agent: its one network, given the
+    # utility's own theta in its conditioning, which may be a union of families)
     learners = np.array([agent.resolve(u)[0] for u in us])
+    acting = np.stack([agent.theta_for(u) for u in us]) if agent.conditioning is not None else None
     n = len(us)
     states = [task.initial_state()] * n
     acc = np.zeros((n, task.n_objectives))
@@ -150,7 +153,7 @@ def greedy_values(agent, specs: list[str]) -> np.ndarray:
         obs = np.stack([np.asarray(task.observation(states[i])) for i in rows])
         with torch.no_grad():
             if agent.conditioning is not None:
-                q = agent.scores(obs, acc[rows], t[rows], theta=thetas[rows])[0]                    # [B, A]
+                q = agent.scores(obs, acc[rows], t[rows], theta=acting[rows])[0]                    # [B, A]
             else:
                 x = agent.features(obs, acc[rows].astype(np.float32), t[rows])
                 p = agent.probs(x)                                                                   # [M, B, A, K]
@@ -167,7 +170,8 @@ def greedy_values(agent, specs: list[str]) -> np.ndarray:
             states[i] = nxt
             if ended or t[i] >= task.horizon:
                 alive[i] = False
-    return cond.evaluate(torch.as_tensor(acc)[:, None, :], thetas)[:, 0].numpy()
+    values = cond.evaluate(torch.as_tensor(acc)[:, None, :], thetas)[:, 0].numpy()
+    return (values, acc) if returns else values
 
 
 def policy_map_share(agent, specs: list[str], known: dict, picks: int = 25) -> float:
@@ -225,7 +229,7 @@ def evaluate(result: dict, grid_step: float, cache_dir: Path) -> dict:
     specs = held_out(result["label"], grid_step)
     known = optima(agent.task, specs, cache_dir / f"optima-{result['label']}-{grid_step:g}.json")
     opt = np.array([known[s]["value"] for s in specs])
-    got = greedy_values(agent, specs)
+    got, final = greedy_values(agent, specs, returns=True)
     regret = opt - got
     if result["label"] == "dst":
         above = opt > -100.0 + 1e-9            # the optimum beats the penalty (a treasure worth the debt is reachable)
@@ -240,7 +244,40 @@ def evaluate(result: dict, grid_step: float, cache_dir: Path) -> dict:
             "finished": result["finished"], "share": share, "points": points,
             "median_regret": float(np.median(regret)), "worst_regret": float(regret.max()),
             "policy_map": policy_map_share(agent, specs, known), "wall_s": result["wall_s"],
-            "latency_ms": latency_ms(out, specs)}
+            "latency_ms": latency_ms(out, specs), "reached": final[:, 0].round(4).tolist(),
+            "missed": (np.abs(regret) > 1e-6 * np.maximum(1.0, np.abs(opt))).tolist()}
+
+
+def dst_maps(rows: list[dict], grid_step: float, path: Path) -> None:
+    """The debt x deadline map of each DST agent (first seed of each kind), side by side: the treasure its
+    greedy policy reaches from the start at every held-out utility, the points where that misses the exact
+    optimum crossed out."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    debts = np.round(np.arange(5.0, 23.5 + 1e-9, grid_step), 6)
+    deadlines = np.round(np.arange(10.0, 25.0 + 1e-9, grid_step), 6)
+    shown = [next(r for r in rows if r["label"] == "dst" and r["agent"] == kind) for kind in ("conditioned", "family")
+             if any(r["label"] == "dst" and r["agent"] == kind for r in rows)]
+    fig, axes = plt.subplots(1, len(shown), figsize=(6.2 * len(shown), 5.2), squeeze=False, constrained_layout=True)
+    for ax, r in zip(axes[0], shown):
+        reached = np.asarray(r["reached"]).reshape(len(debts), len(deadlines))
+        missed = np.asarray(r["missed"]).reshape(len(debts), len(deadlines))
+        extent = [deadlines[0] - grid_step / 2, deadlines[-1] + grid_step / 2, debts[0] - grid_step / 2, debts[-1] + grid_step / 2]
+        im = ax.imshow(reached, origin="lower", aspect="auto", extent=extent, cmap="viridis", vmin=0, vmax=24,
+                       interpolation="nearest")
+        ys, xs = np.nonzero(missed)
+        ax.scatter(deadlines[xs], debts[ys], marker="x", s=6, linewidths=0.6, color="#ff3b30", label="misses the optimum")
+        what = "conditioned (one network)" if r["agent"] == "conditioned" else "family of 5 learners (nearest answers)"
+        ax.set_title(f"{what}, {r['steps']:,} steps: optimal at {r['share']:.1%}", fontsize=10)
+        ax.set_xlabel("deadline")
+        ax.set_ylabel("debt")
+        ax.legend(loc="lower right", fontsize=8, framealpha=0.85)
+        fig.colorbar(im, ax=ax, label="treasure reached by the greedy path")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -255,6 +292,7 @@ def main() -> None:
     p.add_argument("--budget", type=float, default=None, help="stop training after this many seconds (resumable)")
     p.add_argument("--grid-step", type=float, default=0.25, help="the DST held-out grid's spacing")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="hyper-parameter overrides")
+    p.add_argument("--figure", default=None, help="write the DST debt x deadline maps (PNG) here")
     args = p.parse_args()
     envs = [e.strip() for e in args.env.split(",") if e.strip()]
     unknown = set(envs) - {"dst", "fruit-tree"}
@@ -288,7 +326,10 @@ def main() -> None:
                 hit = sum(s >= 0.97 for s in shares)
                 print(f"{label} {kind}: optimal share median {statistics.median(shares):.3f} "
                       f"(min {min(shares):.3f}), >= 0.97 for {hit} of {len(mine)} seeds")
-    (out / "results.json").write_text(json.dumps(rows, indent=2))
+    (out / "results.json").write_text(json.dumps(rows))
+    if args.figure and any(r["label"] == "dst" for r in rows):
+        dst_maps(rows, args.grid_step, Path(args.figure))
+        print(f"maps: {args.figure}")
 
 
 if __name__ == "__main__":

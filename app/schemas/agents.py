@@ -29,6 +29,7 @@ class ConditioningInfo(BaseModel):
 
     spec: str
     name: str
+    families: list[str] = Field(description="the utility families it answers (several: a union, 'weighted|ggi')")
     ranges: list[RangeInfo]
     fixed: dict[str, Any]
     dim: int

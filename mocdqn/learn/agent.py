@@ -21,7 +21,7 @@ import torch
 
 from .. import algorithms
 from ..core import Support
-from ..utilities import Conditioning, Utility, UtilityStack, condition, evaluate_many
+from ..utilities import Conditioning, ConditioningUnion, Utility, UtilityStack, condition, evaluate_many
 from ..utilities import utility as make_utility
 from .config import Config
 from .network import DistributionNetwork
@@ -95,7 +95,7 @@ def time_feature_count(task, config: Config) -> int:
 
 
 def network_dims(task, support: Support, n_learners: int, config: Config,
-                 conditioning: Conditioning | None = None) -> dict:
+                 conditioning: Conditioning | ConditioningUnion | None = None) -> dict:
     """The `DistributionNetwork` arguments of an agent; a checkpoint's weights are checked against
     them before any network is allocated."""
     n_theta = conditioning.dim if conditioning is not None else 0
@@ -176,7 +176,7 @@ class Agent:
     def __init__(self, task, support: Support, utilities: Sequence[Utility], config: Config,
                  network: DistributionNetwork | None = None, *, seed: int = 0, steps: int = 0,
                  algorithm: str | None = None, metadata: dict | None = None,
-                 conditioning: Conditioning | str | None = None):
+                 conditioning: Conditioning | ConditioningUnion | str | None = None):
         if support.n_objectives != task.n_objectives:
             raise ValueError(f"support: has {support.n_objectives} objectives, the task has {task.n_objectives}")
         #: a conditioned agent: one network, ``Z(s, a | G_acc, t, theta)`` for every theta of these ranges
@@ -244,7 +244,7 @@ class Agent:
             u = make_utility(utility, self.task.n_objectives)
             if self.conditioning.outside(u) is None:
                 return 0, u, "conditioned"
-            return 0, u, "nearest-conditioned" if u.name == self.conditioning.name else "rescalarised"
+            return 0, u, "nearest-conditioned" if u.name in self.conditioning.families else "rescalarised"
         if learner is not None:
             if not (0 <= learner < self.n_learners):
                 raise ValueError(f"learner: must be in 0..{self.n_learners - 1}, got {learner}")

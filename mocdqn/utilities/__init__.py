@@ -24,7 +24,7 @@ Layout: ``kernels`` (the maths), ``params`` (parameter descriptions, coercion, e
 ``registry`` (the one table of built-ins), ``spec`` (the one grammar), ``expr`` (user
 expressions), ``utility`` (the object and its construction).
 """
-from .condition import Conditioning, ParamRange, condition
+from .condition import Conditioning, ConditioningUnion, ParamRange, condition
 from .expr import ALLOWED_FUNCTIONS, ExprError
 from .params import ParamSpec, Threshold, UtilityError
 from .registry import PARAMS_SCHEMA, UTILITY_NAMES, describe_utilities, schema
@@ -34,6 +34,7 @@ from .utility import Utility, UtilityStack, evaluate_many, expand_family, utilit
 __all__ = [
     "ALLOWED_FUNCTIONS",
     "Conditioning",
+    "ConditioningUnion",
     "ParamRange",
     "condition",
     "MAX_FAMILY",

@@ -12,6 +12,8 @@ range is written like a family spec (:mod:`.spec`), with continuous ranges inste
     expr:where(r0 >= c, r0, r1) - k; c=0..5, k=1   the named number c ranges, k is fixed
 
 ``lo..hi`` is one closed interval (no ``/step`` and no ``|``: those make a family of learners).
+Several families joined by ``|`` make one conditioning over all of them, ``weighted:w=simplex|ggi:w=simplex``
+(:class:`ConditioningUnion`: theta also says which family, one-hot).
 Parameters without a range keep one value (given, or the default). ``theta`` is the vector of the
 ranged values, in the order written (a simplex or box vector contributes one entry per
 objective); :meth:`Conditioning.evaluate` scores returns with one ``theta`` per sample in one
@@ -20,6 +22,7 @@ batched call, equal to the one-utility evaluation at that ``theta`` (bit for bit
 from __future__ import annotations
 
 import itertools
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -72,6 +75,7 @@ class Conditioning:
         self.source = source                # expr's expression, else None
         self.dim = sum(r.size for r in ranges)
         self._offsets = list(itertools.accumulate([0] + [r.size for r in ranges]))
+        self.families = (definition.name,)
         self.home = self.utility_of(self.center())
         self._expr = None
         if source is not None:
@@ -93,7 +97,7 @@ class Conditioning:
         return f"{self.name}:" + ",".join(parts)
 
     def to_json(self) -> dict[str, Any]:
-        return {"spec": self.spec, "name": self.name, "ranges": [r.to_json() for r in self.ranges],
+        return {"spec": self.spec, "name": self.name, "families": [self.name], "ranges": [r.to_json() for r in self.ranges],
                 "fixed": {k: v for k, v in self.fixed.items() if k != "expr"}, "dim": self.dim,
                 "home": self.home.to_json()}
 
@@ -240,13 +244,126 @@ class Conditioning:
         return kernel.fn(returns, *args)
 
 
-def condition(spec: Conditioning | str | dict, n_objectives: int) -> Conditioning:
-    """A :class:`Conditioning` from its text (see the module docstring) or its :meth:`~Conditioning.to_json`.
+class ConditioningUnion:
+    """Several conditioned families in one agent (``weighted:w=simplex|ggi:w=simplex``), with the interface of
+    :class:`Conditioning`. ``theta = [one-hot family | each family's theta]``: a sample's utility is the
+    family its one-hot picks, at that family's part of theta (the other parts are inputs the network learns
+    to ignore; they stay at their centres where a utility sets them)."""
+
+    def __init__(self, parts: Sequence[Conditioning]):
+        self.parts = tuple(parts)
+        self.n_objectives = self.parts[0].n_objectives
+        self.families = tuple(p.name for p in self.parts)
+        if len(set(self.families)) != len(self.families):
+            raise UtilityError(f"condition: family {sorted(self.families)[0]!r} is given twice; join different families with |")
+        self.n_families = len(self.parts)
+        self.dim = self.n_families + sum(p.dim for p in self.parts)
+        self._offsets = list(itertools.accumulate([self.n_families] + [p.dim for p in self.parts]))
+        self.ranges = tuple(r for p in self.parts for r in p.ranges)
+        self.home = self.parts[0].home
+        self.source = None
+
+    @property
+    def name(self) -> str:
+        return "|".join(self.families)
+
+    @property
+    def spec(self) -> str:
+        return "|".join(p.spec for p in self.parts)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"spec": self.spec, "name": self.name, "families": list(self.families),
+                "ranges": [r.to_json() for r in self.ranges], "fixed": {}, "dim": self.dim, "home": self.home.to_json(),
+                "parts": [p.to_json() for p in self.parts]}
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ConditioningUnion) and self.spec == other.spec and self.n_objectives == other.n_objectives
+
+    def __hash__(self) -> int:
+        return hash((self.spec, self.n_objectives))
+
+    def __repr__(self) -> str:
+        return f"ConditioningUnion({self.spec!r}, n_objectives={self.n_objectives})"
+
+    def _part(self, u) -> int | None:
+        name = make_utility(u, n_objectives=self.n_objectives).name
+        return self.families.index(name) if name in self.families else None
+
+    def _compose(self, family: int, thetas: Sequence[np.ndarray]) -> np.ndarray:
+        onehot = np.zeros(self.n_families)
+        onehot[family] = 1.0
+        return np.concatenate([onehot, *thetas])
+
+    def center(self) -> np.ndarray:
+        return self._compose(0, [p.center() for p in self.parts])
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        family = rng.integers(self.n_families, size=n)
+        onehot = np.eye(self.n_families)[family]
+        return np.concatenate([onehot, *(p.sample(rng, n) for p in self.parts)], axis=1)
+
+    def inputs(self, theta: np.ndarray) -> np.ndarray:
+        theta = np.asarray(theta, dtype=np.float64).reshape(-1, self.dim)
+        cols = [(theta[:, :self.n_families] * 2.0 - 1.0).astype(np.float32)]
+        for p, a, b in zip(self.parts, self._offsets[:-1], self._offsets[1:]):
+            cols.append(p.inputs(theta[:, a:b]))
+        return np.concatenate(cols, axis=1)
+
+    def _split(self, theta) -> tuple[int, np.ndarray]:
+        theta = np.asarray(theta, dtype=np.float64).reshape(self.dim)
+        k = int(np.argmax(theta[:self.n_families]))
+        return k, theta[self._offsets[k]:self._offsets[k + 1]]
+
+    def utility_of(self, theta: Sequence[float]) -> Utility:
+        k, own = self._split(theta)
+        return self.parts[k].utility_of(own)
+
+    def outside(self, u) -> str | None:
+        k = self._part(u)
+        if k is None:
+            return f"{make_utility(u, n_objectives=self.n_objectives).name!r} is not of the conditioned families {', '.join(self.families)}"
+        return self.parts[k].outside(u)
+
+    def theta_of(self, u) -> np.ndarray:
+        reason = self.outside(u)
+        if reason is not None:
+            raise UtilityError(f"utility: {reason}")
+        return self.nearest(u)
+
+    def nearest(self, u) -> np.ndarray:
+        k = self._part(u)
+        if k is None:
+            return self.center()
+        return self._compose(k, [p.nearest(u) if i == k else p.center() for i, p in enumerate(self.parts)])
+
+    def probes(self, per_axis: int = 3, limit: int = 9) -> list[Utility]:
+        each = max(1, limit // self.n_families)
+        return [u for p in self.parts for u in p.probes(per_axis, each)]
+
+    def evaluate(self, returns: torch.Tensor, theta) -> torch.Tensor:
+        B = returns.shape[0]
+        theta = torch.as_tensor(theta, dtype=torch.float64, device=returns.device).reshape(B, self.dim)
+        family = theta[:, :self.n_families].argmax(1)
+        out = returns.new_empty(returns.shape[:-1])
+        for k, (p, a, b) in enumerate(zip(self.parts, self._offsets[:-1], self._offsets[1:])):
+            rows = torch.nonzero(family == k).flatten()
+            if len(rows):
+                out[rows] = p.evaluate(returns[rows], theta[rows, a:b])
+        return out
+
+
+#: a ``|`` that starts another family's spec (a utility name and ":"), not a sweep's alternative
+_NEXT_FAMILY = re.compile(r"\s*\|\s*(?=[A-Za-z][\w-]*\s*:)")
+
+
+def condition(spec: Conditioning | ConditioningUnion | str | dict, n_objectives: int) -> Conditioning | ConditioningUnion:
+    """A :class:`Conditioning` from its text (see the module docstring) or its :meth:`~Conditioning.to_json`;
+    several families joined by ``|`` give a :class:`ConditioningUnion`.
 
     Raises:
         UtilityError: naming the parameter and what is allowed.
     """
-    if isinstance(spec, Conditioning):
+    if isinstance(spec, (Conditioning, ConditioningUnion)):
         if spec.n_objectives != n_objectives:
             raise UtilityError(f"condition: has {spec.n_objectives} objectives, the task {n_objectives}")
         return spec
@@ -254,6 +371,13 @@ def condition(spec: Conditioning | str | dict, n_objectives: int) -> Conditionin
         spec = spec.get("spec")
     if not isinstance(spec, str) or not spec.strip():
         raise UtilityError("condition: expected a spec such as 'dst-debt:debt=5..23.7,deadline=10..25' or 'weighted:w=simplex'")
+    parts = _NEXT_FAMILY.split(spec.strip())
+    if len(parts) > 1:
+        return ConditioningUnion([_condition_one(part, n_objectives) for part in parts])
+    return _condition_one(spec, n_objectives)
+
+
+def _condition_one(spec: str, n_objectives: int) -> Conditioning:
     d, where, source, items = _tokens("condition", spec.strip())
     where = f"condition {d.name!r}"
     if d.fixed_d is not None and n_objectives != d.fixed_d:

@@ -115,7 +115,7 @@ export class UtilityForm {
     const doc = this.utilities.find((u) => u.name === utility.name)?.doc;
     if (doc) this.container.append(node("p", { class: "hint" }, doc.split("\n")[0]));
     if (conditioning) {
-      const inside = conditioning.name === utility.name;
+      const inside = (conditioning.families || [conditioning.name]).includes(utility.name);
       this.container.append(node("p", { class: inside ? "hint conditioned-hint" : "hint conditioned-hint warning", id: "conditioned-ranges" },
         inside ? `Conditioned agent: every value of ${rangesText(conditioning)} is answered by the policy learned for it; the sliders span exactly these ranges.`
           : `This agent is conditioned on ${conditioning.spec}; a ${utility.name} utility is answered by re-scoring its policy at the ranges' centre.`));
@@ -149,7 +149,8 @@ export class UtilityForm {
     if (utility.name === "expr") {
       this.container.append(this.namedNumbersControl());
       // a conditioned expr agent's ranged named numbers get sliders over their trained ranges
-      for (const range of (conditioning?.name === "expr" ? conditioning.ranges : [])) {
+      const exprRanges = (conditioning?.families || []).includes("expr") ? conditioning.ranges.filter((r) => r.kind === "scalar") : [];
+      for (const range of exprRanges) {
         const value = this.utility.params[range.name] ?? (range.lo + range.hi) / 2;
         this.container.append(this.scalarControl({ name: range.name, description: "named number (conditioned)", default_doc: "the range's centre" },
           value, range.name, (v) => { this.utility.params[range.name] = v; }, range.name));

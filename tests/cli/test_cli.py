@@ -44,6 +44,10 @@ def run_main(capsys, *argv):
         (["train", "dst", "--family", "dst-debt:deadline=19..15", "--steps", "10", "--out", "X"], "deadline"),
         (["train", "dst", "--steps", "10", "--out", "X"], "utility"),
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--time-features", "cubic"], "time_features"),
+        (["train", "dst", "--condition", "dst-debt:debt=5..23.7/2", "--steps", "10", "--out", "X"], "sweep"),
+        (["train", "dst", "--condition", "dst-debt:debt=20", "--steps", "10", "--out", "X"], "no parameter has a range"),
+        (["train", "dst", "--condition", "dst-debt:debt=5..20", "--utility", "product", "--steps", "10", "--out", "X"], "condition"),
+        (["train", "dst", "--condition", "dst-debt:debt=5..20", "--algo", "distributed", "--steps", "10", "--out", "X"], "algo"),
     ],
 )
 def test_bad_input_is_one_line_naming_the_parameter(capsys, tmp_path, monkeypatch, argv, needle):
@@ -175,6 +179,23 @@ def test_train_a_family_as_distributed(capsys, tmp_path):
     assert [u.params["deadline"] for u in agent.utilities] == [15, 16, 17, 18, 19]
     rows = (out_dir / "eval.csv").read_text().splitlines()[1:]
     assert [r.split(",")[1] for r in rows] == ["0", "1", "2", "3", "4"]
+
+
+def test_train_evaluate_and_inspect_a_conditioned_agent(capsys, tmp_path):
+    out_dir = tmp_path / "cond"
+    code, out, _ = run_main(capsys, "train", "dst", "--condition", "dst-debt:debt=5..23.7,deadline=10..25", "--steps", "120",
+                            "--out", str(out_dir), "--no-progress", "--hidden", "8", "--learning-starts", "50",
+                            "--eval-episodes", "1")
+    assert code == 0, out
+    assert "conditioned on dst-debt:debt=5..23.7,deadline=10..25" in out and out.count("\nprobe ") == 9
+    agent = mocdqn.load(out_dir)
+    assert agent.algorithm == "conditioned" and agent.conditioning.spec == "dst-debt:debt=5..23.7,deadline=10..25"
+    code, out, _ = run_main(capsys, "evaluate", str(out_dir), "--episodes", "1", "--utility", "dst-debt:debt=20,deadline=16")
+    assert code == 0 and "utility 0 [dst-debt:debt=20,deadline=16," in out
+    code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "0,0", "--utility", "dst-debt:debt=20,deadline=16")
+    assert code == 0 and "(conditioned)" in out
+    code, out, _ = run_main(capsys, "inspect", str(out_dir), "--state", "0,0", "--utility", "dst-debt:debt=30,deadline=16")
+    assert code == 0 and "(nearest-conditioned)" in out
 
 
 def test_export_drops_the_target_network_and_keeps_the_agent(capsys, tmp_path):

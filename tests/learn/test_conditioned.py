@@ -23,6 +23,9 @@ FAMILIES = [
     ("nash:floor=0.001..1", 2),
     ("expr:where(r0 >= c, r0 - k, r1) * min(r1, k); c=0..5, k=0.5..2", 2),
     ("expr:r0 * r1 + c * r0; c=0..8", 2),
+    # unions: one agent over several families, the family picked by a one-hot part of theta
+    ("weighted:w=simplex|ggi:w=simplex", 2),
+    ("dst-debt:debt=5..23.7|expr:r0 - c * r1; c=0..2", 2),
 ]
 
 
@@ -68,6 +71,19 @@ def test_condition_specs_round_trip_and_name_what_is_wrong():
             condition(spec, 2)
     with pytest.raises(UtilityError, match="exactly 2 objectives"):
         condition("dst-debt:debt=5..23.7", 3)
+
+
+def test_a_union_of_families_picks_each_samples_family_and_says_which_it_answers():
+    c = condition("weighted:w=simplex|ggi:w=simplex", 2)
+    assert c.families == ("weighted", "ggi") and c.dim == 2 + 2 + 2
+    assert [u.name for u in c.probes()] == ["weighted"] * 3 + ["ggi"] * 3
+    np.testing.assert_allclose(c.theta_of("ggi:w=0.3,0.7"), [0, 1, 0.5, 0.5, 0.3, 0.7])
+    assert c.utility_of(c.theta_of("ggi:w=0.3,0.7")) == mocdqn.utility("ggi:w=0.3,0.7", 2)
+    assert "not of the conditioned families weighted, ggi" in c.outside("product")
+    theta = c.sample(np.random.default_rng(0), 400)
+    assert set(theta[:, :2].argmax(1)) == {0, 1}
+    with pytest.raises(UtilityError, match="given twice"):
+        condition("weighted:w=simplex|weighted:w=simplex", 2)
 
 
 def test_outside_the_ranges_is_said_and_answered_by_the_nearest_trained_parameters():

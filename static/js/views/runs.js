@@ -21,11 +21,26 @@ function parseObjectives(text) {
   return trimmed.split(",").map((x) => Number(x.trim()));
 }
 
-/** The POST /runs body the train form asks for (a spec with a range or alternatives is a family). */
+/**
+ * The POST /runs body the train form asks for (a spec with a range or alternatives is a family; with the
+ * algorithm "conditioned", its ranges are what one conditioned agent learns over).
+ */
 function runBody() {
   const spec = $("train-utility").value.trim();
-  const isFamily = /\.\.|\|/.test(spec);
+  const conditioned = $("train-algo").value === "conditioned";
+  const isFamily = !conditioned && /\.\.|\|/.test(spec);
   const env = $("train-env").value;
+  if (conditioned) {
+    return {
+      env,
+      objectives: $("train-objectives").disabled ? null : parseObjectives($("train-objectives").value),
+      map: !$("train-map").disabled && $("train-map").value ? $("train-map").value : null,
+      condition: spec || null,
+      algo: "conditioned",
+      steps: Number($("train-steps").value),
+      seed: Number($("train-seed").value),
+    };
+  }
   return {
     env,
     objectives: $("train-objectives").disabled ? null : parseObjectives($("train-objectives").value),

@@ -10,7 +10,12 @@ from fastapi.testclient import TestClient
 
 from app.settings import REPO, Settings
 
-SHIPPED = ["toy-product", "dst-deadlines", "fruit-tree-3-product", "fruit-tree-2-table1"]
+#: measured on the shipped checkpoints (deterministic: fixed weights, an exact walk per utility)
+SHIPPED_DST_CONDITIONED_SHARE = 0.95
+SHIPPED_FT_CONDITIONED_MISSES = 1      # weighted:w=0.55,0.45 at 0.984 of its optimum (150k steps)
+
+SHIPPED = ["toy-product", "dst-deadlines", "fruit-tree-3-product", "fruit-tree-2-table1", "dst-conditioned",
+           "fruit-tree-2-conditioned"]
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +41,7 @@ def test_shipped_agent_answers(shipped_client, agent_id):
     agent = entry.agent
     obs = np.asarray(agent.task.observation(tuple(start["state"])))
     assert body["greedy_action"] == agent.act(obs, None, 0)
-    assert body["answered_by"] == "learner"
+    assert body["answered_by"] == ("conditioned" if agent.conditioning is not None else "learner")
 
 
 def test_shipped_toy_learned_the_esr_values(shipped_client):
@@ -89,3 +94,36 @@ def test_shipped_dst_agent_sweep_over_its_deadlines_attains_the_optimum_at_each(
     assert all(p["attains"] for p in sweep["points"]), sweep["points"]
     assert [round(p["rollout_return"][0], 4) for p in sweep["points"]] == [20.3, 22.4, 22.4, 22.4, 23.7]
     assert all(p["caveats"] == [] for p in sweep["points"])
+
+
+def _attained(client, agent_id: str, utility: str) -> bool:
+    body = client.post(f"/api/agents/{agent_id}/distribution", json={"state": [0, 0], "utility": utility}).json()
+    assert body["answered_by"] == "conditioned", body["answered_by"]
+    return bool(body["attains"])
+
+
+def test_shipped_conditioned_dst_agent_attains_the_optimum_across_its_ranges(shipped_client):
+    """Held-out points of its ranges (debt 5.5..23.5 by 2, deadline 10.5..24.5 by 2: none drawn in training,
+    which are random reals): the policy conditioned on each attains the exact optimum at nearly all
+    (benchmarks/conditioned.py measures the full 0.25 grid)."""
+    if not (REPO / "agents" / "dst-conditioned" / "config.json").is_file():
+        pytest.skip("agents/dst-conditioned is not there (yet)")
+    points = [f"dst-debt:debt={d},deadline={t}" for d in np.arange(5.5, 23.6, 2.0) for t in np.arange(10.5, 24.6, 2.0)]
+    hits = [_attained(shipped_client, "dst-conditioned", u) for u in points]
+    assert np.mean(hits) >= SHIPPED_DST_CONDITIONED_SHARE, [u for u, ok in zip(points, hits) if not ok]
+
+
+def test_shipped_conditioned_fruit_tree_agent_answers_both_families_at_every_weight(shipped_client):
+    """weighted and ggi at 21 weight vectors each: the greedy path from the start at >= 0.99 of the exact optimum."""
+    if not (REPO / "agents" / "fruit-tree-2-conditioned" / "config.json").is_file():
+        pytest.skip("agents/fruit-tree-2-conditioned is not there (yet)")
+    low = []
+    for family in ("weighted", "ggi"):
+        for k in range(21):
+            u = f"{family}:w={k / 20:g},{1 - k / 20:g}"
+            body = shipped_client.post("/api/agents/fruit-tree-2-conditioned/distribution", json={"state": [0, 0], "utility": u}).json()
+            assert body["answered_by"] == "conditioned"
+            value, best = body["rollout"]["policy_value"], body["optimum"]["value"]
+            if value < 0.99 * best:
+                low.append((u, value, best))
+    assert len(low) <= SHIPPED_FT_CONDITIONED_MISSES, low
