@@ -62,7 +62,30 @@ class ParamRange:
         return {"name": self.name, "kind": self.kind, "lo": self.lo, "hi": self.hi, "size": self.size}
 
 
-class Conditioning:
+class _Ranges:
+    """What a conditioning is compared and looked up by: its spec and number of objectives."""
+
+    spec: str
+    n_objectives: int
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and (self.spec, self.n_objectives) == (other.spec, other.n_objectives)
+
+    def __hash__(self) -> int:
+        return hash((self.spec, self.n_objectives))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.spec!r}, n_objectives={self.n_objectives})"
+
+    def theta_of(self, u) -> np.ndarray:
+        """``theta [dim]`` of a utility inside the ranges; UtilityError saying why otherwise."""
+        reason = self.outside(u)
+        if reason is not None:
+            raise UtilityError(f"utility: {reason}")
+        return self.nearest(u)
+
+
+class Conditioning(_Ranges):
     """A utility family over ranges of its parameters; build one with :func:`condition`."""
 
     def __init__(self, definition: Definition, fixed: dict[str, Any], ranges: tuple[ParamRange, ...],
@@ -100,15 +123,6 @@ class Conditioning:
         return {"spec": self.spec, "name": self.name, "families": [self.name], "ranges": [r.to_json() for r in self.ranges],
                 "fixed": {k: v for k, v in self.fixed.items() if k != "expr"}, "dim": self.dim,
                 "home": self.home.to_json()}
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Conditioning) and self.spec == other.spec and self.n_objectives == other.n_objectives
-
-    def __hash__(self) -> int:
-        return hash((self.spec, self.n_objectives))
-
-    def __repr__(self) -> str:
-        return f"Conditioning({self.spec!r}, n_objectives={self.n_objectives})"
 
     # ---------------------------------------------------------------- thetas
     def center(self) -> np.ndarray:
@@ -180,13 +194,6 @@ class Conditioning:
                     return f"{r.name}={format_value(value)} has entries outside the trained range {r.text()}"
         return None
 
-    def theta_of(self, u) -> np.ndarray:
-        """``theta [dim]`` of a utility inside the ranges; UtilityError saying why otherwise."""
-        reason = self.outside(u)
-        if reason is not None:
-            raise UtilityError(f"utility: {reason}")
-        return self.nearest(u)
-
     def nearest(self, u) -> np.ndarray:
         """The theta nearest to ``u``'s parameters (each clipped into its range; a vector off the simplex
         clipped at 0 and renormalised); the centre for a utility of another family."""
@@ -244,7 +251,7 @@ class Conditioning:
         return kernel.fn(returns, *args)
 
 
-class ConditioningUnion:
+class ConditioningUnion(_Ranges):
     """Several conditioned families in one agent (``weighted:w=simplex|ggi:w=simplex``), with the interface of
     :class:`Conditioning`. ``theta = [one-hot family | each family's theta]``: a sample's utility is the
     family its one-hot picks, at that family's part of theta (the other parts are inputs the network learns
@@ -275,15 +282,6 @@ class ConditioningUnion:
         return {"spec": self.spec, "name": self.name, "families": list(self.families),
                 "ranges": [r.to_json() for r in self.ranges], "fixed": {}, "dim": self.dim, "home": self.home.to_json(),
                 "parts": [p.to_json() for p in self.parts]}
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, ConditioningUnion) and self.spec == other.spec and self.n_objectives == other.n_objectives
-
-    def __hash__(self) -> int:
-        return hash((self.spec, self.n_objectives))
-
-    def __repr__(self) -> str:
-        return f"ConditioningUnion({self.spec!r}, n_objectives={self.n_objectives})"
 
     def _part(self, u) -> int | None:
         name = make_utility(u, n_objectives=self.n_objectives).name
@@ -323,12 +321,6 @@ class ConditioningUnion:
         if k is None:
             return f"{make_utility(u, n_objectives=self.n_objectives).name!r} is not of the conditioned families {', '.join(self.families)}"
         return self.parts[k].outside(u)
-
-    def theta_of(self, u) -> np.ndarray:
-        reason = self.outside(u)
-        if reason is not None:
-            raise UtilityError(f"utility: {reason}")
-        return self.nearest(u)
 
     def nearest(self, u) -> np.ndarray:
         k = self._part(u)

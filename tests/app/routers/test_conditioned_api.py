@@ -131,3 +131,14 @@ def test_a_conditioned_run_from_the_form(conditioned, client_error):
         f"expr:r0 * r1 + c * r0; c={c}" for c in ("0.4", "4", "7.6")]
     r = client.post(f"/api/agents/{info['agent_id']}/distribution", json={"state": [0], "utility": "expr:r0 * r1 + c * r0; c=3"})
     assert r.status_code == 200 and r.json()["answered_by"] == "conditioned"
+
+
+def test_exports_and_the_timeline_of_a_conditioned_agent(conditioned):
+    client, agent = conditioned
+    body = {"state": [0, 0], "utility": "dst-debt:debt=20,deadline=8"}
+    r = client.post("/api/agents/dst-conditioned/export?format=csv", json=body)
+    assert r.status_code == 200 and "deadline=8 is outside the trained range" in r.text
+    js = client.post("/api/agents/dst-conditioned/export?format=json", json={**body, "utility": "dst-debt:debt=20,deadline=16"}).json()
+    assert js["answered_by"] == "conditioned" and js["learner_utility"]["params"]["deadline"] == 16.0
+    tl = client.get("/api/agents/dst-conditioned/timeline")
+    assert tl.status_code == 200 and tl.json()["steps"][-1] == agent.steps
