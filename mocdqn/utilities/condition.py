@@ -100,9 +100,10 @@ class Conditioning(_Ranges):
         self._offsets = list(itertools.accumulate([0] + [r.size for r in ranges]))
         self.families = (definition.name,)
         self.home = self.utility_of(self.center())
+        self._fixed_params = self.home._kernel_params(n_objectives)      # the unranged parameters, resolved once
         self._expr = None
         if source is not None:
-            named = {k: v for k, v in self.home._kernel_params(n_objectives).items() if k != "expr"}
+            named = {k: v for k, v in self._fixed_params.items() if k != "expr"}
             self._expr = compile_expr_batched(source, n_objectives, named, tuple(r.name for r in ranges))
 
     # ------------------------------------------------------------------ text
@@ -245,7 +246,7 @@ class Conditioning(_Ranges):
         if self._expr is not None:
             return self._expr(returns, **ranged)
         kernel = self.definition.kernel
-        fixed = self.home._kernel_params(self.n_objectives)
+        fixed = self._fixed_params
         args = [ranged[n] if n in ranged else (returns.new_tensor(fixed[n]) if isinstance(fixed[n], list) else fixed[n])
                 for n in kernel.params]
         return kernel.fn(returns, *args)
