@@ -367,7 +367,9 @@ class Agent:
         idx, u, how = self.resolve(utility, learner)
         obs_b = np.asarray(obs)[None]
         with torch.no_grad():
-            x = self.features(obs_b, acc[None], np.array([t]), self.theta_for(u if utility is not None else None))
+            asked = u if utility is not None else None
+            theta = self.theta_for(asked)                       # None for an unconditioned agent
+            x = self.features(obs_b, acc[None], np.array([t]), theta)
             p = self.probs(x, learner=idx)[0]                                                       # [A, K]
             ret = translated_atoms(self.atoms, torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma)
             q = expected_utilities(p[None, None], ret, [u])[0, 0]                                  # [A]
@@ -379,10 +381,10 @@ class Agent:
             probs=probs, atoms=self.support.atoms, expected_return=expected, expected_utility=q_np,
             greedy_action=int(np.argmax(np.where(legal, q_np, -np.inf))), learner=idx,
             learner_utility=self.utilities[idx] if self.conditioning is None else
-            self.conditioning.utility_of(self.theta_for(u if utility is not None else None)), utility=u,
+            self.conditioning.utility_of(theta), utility=u,
             answered_by=how, accrued=acc.astype(np.float64), t=t, legal=legal, support=self.support,
             objective_names=tuple(self.task.objective_names), action_names=tuple(self.task.action_names),
-            caveat=self.caveat(u if utility is not None else None))
+            caveat=self.caveat(asked))
 
     def act(self, obs, accrued=None, t: int = 0, greedy: bool = True, utility=None, learner: int | None = None,
             rng: np.random.Generator | None = None) -> int:
