@@ -1,16 +1,20 @@
 """Assemble the dashboard: settings -> services -> routers, plus static files and offline API docs."""
 from __future__ import annotations
 
+import functools
+import gzip
+import hashlib
 import json
 from contextlib import asynccontextmanager
 from pathlib import Path
 
 import fastapi_offline
 import plotly
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.middleware.cors import CORSMiddleware
+from fastapi.middleware.gzip import GZipMiddleware
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import FileResponse, HTMLResponse
+from fastapi.responses import FileResponse, HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 import mocdqn
@@ -24,6 +28,8 @@ from .services.viser_scene import Scene
 from .settings import Settings
 
 PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+#: how long a browser keeps plotly.js without asking again (it changes only with the plotly package)
+PLOTLY_MAX_AGE = 86_400
 # Swagger UI 5 (it renders the OpenAPI 3.1 that FastAPI writes) as shipped inside fastapi-offline
 SWAGGER_DIR = Path(fastapi_offline.__file__).parent / "static"
 
@@ -72,6 +78,43 @@ class BodyLimit:
         await send({"type": "http.response.body", "body": body})
 
 
+class CacheControl:
+    """Pure ASGI middleware: adds ``Cache-Control: value`` to every response of the wrapped app."""
+
+    def __init__(self, app, value: str):
+        self.app = app
+        self.header = (b"cache-control", value.encode())
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def send_with_header(message):
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), self.header]}
+            await send(message)
+
+        return await self.app(scope, receive, send_with_header)
+
+
+@functools.lru_cache(maxsize=1)
+def _plotly_gzip() -> tuple[bytes, str]:
+    """plotly.min.js gzip-compressed (4.8 MB -> about 1.4 MB, once per process) and its ETag."""
+    raw = PLOTLY_JS.read_bytes()
+    return gzip.compress(raw, compresslevel=6, mtime=0), '"plotly-' + hashlib.sha256(raw).hexdigest()[:20] + '"'
+
+
+def plotly_response(request: Request) -> Response:
+    """plotly.js, gzip-compressed where the browser accepts it, cached for a day, revalidated by ETag."""
+    body, etag = _plotly_gzip()
+    headers = {"ETag": etag, "Cache-Control": f"public, max-age={PLOTLY_MAX_AGE}", "Vary": "Accept-Encoding"}
+    if etag in request.headers.get("if-none-match", ""):
+        return Response(status_code=304, headers=headers)
+    if "gzip" in request.headers.get("accept-encoding", ""):
+        return Response(body, media_type="text/javascript", headers={**headers, "Content-Encoding": "gzip"})
+    return FileResponse(PLOTLY_JS, media_type="text/javascript", headers=headers)
+
+
 def create_app(settings: Settings | None = None, *, viser_server=None) -> FastAPI:
     """The dashboard app. ``viser_server`` (a running ``viser.ViserServer``) enables POST /api/view3d."""
     settings = settings or Settings()
@@ -105,12 +148,16 @@ def create_app(settings: Settings | None = None, *, viser_server=None) -> FastAP
                            allow_headers=["*"])
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
 
-    app.mount("/vendor/swagger-ui", StaticFiles(directory=SWAGGER_DIR), name="swagger-ui")
-    app.mount("/static", StaticFiles(directory=settings.static_dir, check_dir=False), name="static")
+    # static files compressed, and revalidated (ETag / Last-Modified, answered 304) rather than refetched,
+    # so that an edited page is never served stale
+    app.mount("/vendor/swagger-ui", CacheControl(GZipMiddleware(StaticFiles(directory=SWAGGER_DIR), minimum_size=1024,
+                                                                compresslevel=6), "no-cache"), name="swagger-ui")
+    app.mount("/static", CacheControl(GZipMiddleware(StaticFiles(directory=settings.static_dir, check_dir=False),
+                                                     minimum_size=1024, compresslevel=6), "no-cache"), name="static")
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)
-    def plotly_js():
-        return FileResponse(PLOTLY_JS, media_type="text/javascript")
+    def plotly_js(request: Request):
+        return plotly_response(request)
 
     @app.get("/docs", include_in_schema=False)
     def docs():

@@ -1,12 +1,15 @@
 """Training throughput, before and after, side by side in one run: env steps/s, ms per update, time to 0.99.
 
     python benchmarks/throughput.py [--before v0.2.0] [--threads 1] [--seeds 5] [--rows ft3,dst,family,table1]
-                                    [--scale 1.0] [--skip-time-to-optimum] [--budget SECONDS]
+                                    [--repeats 3] [--thread] [--scale 1.0] [--skip-time-to-optimum] [--budget SECONDS]
 
-"Before" is the code of a git tag (default ``v0.2.0``, the last version before the speed work),
-extracted with ``git archive`` into a temporary directory; "after" is this checkout. Every
-measurement runs in a fresh process (``benchmarks/_throughput_worker.py``) against one of the two,
-one after the other, with ``--threads`` torch threads, so both see the same machine.
+"Before" is the code of a git tag or any revision (default ``v0.2.0``, the last version before the
+speed work; a clone without its tags uses the tag's known commit), extracted with ``git archive`` into a
+temporary directory; "after" is this checkout (``--thread``: also with its targets computed in a second
+thread instead of a second process). Every measurement runs in a fresh process
+(``benchmarks/_throughput_worker.py``) against one of them, with ``--threads`` torch threads; the
+variants alternate ``--repeats`` times and the medians are printed, so that a slow spell of a shared
+machine (this one's speed varies by a third from minute to minute) falls on all of them.
 
 Per row (the README's own commands, their tuned hyper-parameters, the same update-to-data ratio):
 
@@ -57,11 +60,19 @@ ROWS = {
 }
 
 
+#: the commits of the tags "before" may name, for a clone that has not fetched its tags
+KNOWN_TAGS = {"v0.2.0": "c8252e2", "v0.4.0": "e8b7d56"}
+
+
 def extract(tag: str, into: Path) -> Path:
-    """The ``mocdqn`` package of git ``tag``, extracted under ``into``; exits with a clear message if the tag
-    is not in this clone."""
+    """The ``mocdqn`` package of git ``tag`` (or any revision), extracted under ``into``; exits with a clear
+    message if it is not in this clone."""
+    rev = tag
+    if tag in KNOWN_TAGS and subprocess.run(["git", "-C", str(ROOT), "rev-parse", "-q", "--verify", f"refs/tags/{tag}"],
+                                            capture_output=True).returncode != 0:
+        rev = KNOWN_TAGS[tag]
     try:
-        data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", tag, "mocdqn"],
+        data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "mocdqn"],
                               check=True, capture_output=True).stdout
     except (subprocess.CalledProcessError, FileNotFoundError) as e:
         msg = e.stderr.decode().strip() if isinstance(e, subprocess.CalledProcessError) else str(e)
@@ -107,6 +118,9 @@ def main() -> None:
     parser.add_argument("--skip-time-to-optimum", action="store_true")
     parser.add_argument("--time-before", action="store_true",
                         help="also measure the time to 0.99 of the before code (slow: minutes per seed)")
+    parser.add_argument("--repeats", type=int, default=3, help="throughput runs per variant (medians are printed)")
+    parser.add_argument("--thread", action="store_true",
+                        help="also measure this checkout with its targets in a thread (targets_process=off)")
     parser.add_argument("--budget", type=float, default=None, help="stop starting new measurements after this many seconds")
     args = parser.parse_args()
     rows = [r.strip() for r in args.rows.split(",") if r.strip()]
@@ -115,28 +129,42 @@ def main() -> None:
         sys.exit(f"--rows: unknown {unknown}; allowed: {', '.join(ROWS)}")
     if args.threads < 1:
         sys.exit("--threads: must be >= 1")
+    if args.repeats < 1:
+        sys.exit("--repeats: must be >= 1")
     t_start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix="mocdqn-throughput-"))
     try:
         versions = {"after": ROOT}
         if args.before != "none":
             versions = {"before": extract(args.before, tmp), "after": ROOT}
+        variants = {which: (code, {}) for which, code in versions.items()}
+        if args.thread:
+            variants["after, thread"] = (ROOT, {"targets_process": "off"})
         print(f"{os.cpu_count()} cores, {args.threads} torch thread(s) per process; before = {args.before}, "
-              f"after = this checkout", flush=True)
+              f"after = this checkout; medians of {args.repeats} runs each, the variants alternating", flush=True)
         table = []
         for name in rows:
             label, job, steps, updates, max_steps, eval_every = ROWS[name]
             line = {"row": label}
-            for which, code in versions.items():
-                if args.budget is not None and time.perf_counter() - t_start > args.budget:
-                    print(f"--budget: {args.budget:.0f} s spent; stopping", flush=True)
-                    break
-                r = measure(code, {**job, "mode": "throughput", "steps": max(1_000, int(steps * args.scale)),
-                                   "updates": updates, "seed": 0}, args.threads)
-                line[which] = r
-                print(f"  {label} [{which}]: {r['steps_per_s']:.0f} env steps/s, "
-                      f"{r['ms_per_update']:.2f} ms/update ({r['steps']} steps, {r['gradient_steps']} updates, "
-                      f"{r['wall_s']:.1f} s)", flush=True)
+            runs: dict[str, list[dict]] = {which: [] for which in variants}
+            for rep in range(args.repeats):
+                # the variants alternate, so that a slow spell of a shared machine falls on all of them
+                for which, (code, extra) in variants.items():
+                    if args.budget is not None and time.perf_counter() - t_start > args.budget:
+                        print(f"--budget: {args.budget:.0f} s spent; stopping", flush=True)
+                        break
+                    cfg = {**job.get("config", {}), **extra}
+                    r = measure(code, {**job, "config": cfg, "mode": "throughput",
+                                       "steps": max(1_000, int(steps * args.scale)), "updates": updates, "seed": 0},
+                                args.threads)
+                    runs[which].append(r)
+                    print(f"  {label} [{which}, run {rep + 1}]: {r['steps_per_s']:.0f} env steps/s, "
+                          f"{r['ms_per_update']:.2f} ms/update ({r['steps']} steps, {r['gradient_steps']} updates, "
+                          f"{r['wall_s']:.1f} s)", flush=True)
+            for which, rs in runs.items():
+                if rs:
+                    line[which] = {"steps_per_s": statistics.median(r["steps_per_s"] for r in rs),
+                                   "ms_per_update": statistics.median(r["ms_per_update"] for r in rs)}
             for which, code in versions.items():
                 if which == "before" and not args.time_before:
                     continue
@@ -156,15 +184,20 @@ def main() -> None:
                     line[f"time_{which}"] = fmt_time(results, len(results))
             table.append(line)
         print()
-        print("| run | env steps/s before | after | speed-up | ms/update before | after | speed-up | time to 0.99 after | before |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        th = " after, thread |" if args.thread else ""
+        print(f"| run | env steps/s before | after |{th} speed-up | ms/update before | after |{th} speed-up | "
+              f"time to 0.99 after | before |")
+        print("|---|---|---|" + ("---|" if args.thread else "") + "---|---|---|" + ("---|" if args.thread else "")
+              + "---|---|---|")
         for line in table:
-            b, a = line.get("before"), line.get("after")
+            b, a, t = line.get("before"), line.get("after"), line.get("after, thread")
             sps = lambda r: f"{r['steps_per_s']:.0f}" if r else "-"            # noqa: E731
             ms = lambda r: f"{r['ms_per_update']:.2f}" if r else "-"           # noqa: E731
             up1 = f"{a['steps_per_s'] / b['steps_per_s']:.1f}x" if a and b else "-"
             up2 = f"{b['ms_per_update'] / a['ms_per_update']:.1f}x" if a and b else "-"
-            print(f"| {line['row']} | {sps(b)} | {sps(a)} | {up1} | {ms(b)} | {ms(a)} | {up2} | "
+            t1 = f" {sps(t)} |" if args.thread else ""
+            t2 = f" {ms(t)} |" if args.thread else ""
+            print(f"| {line['row']} | {sps(b)} | {sps(a)} |{t1} {up1} | {ms(b)} | {ms(a)} |{t2} {up2} | "
                   f"{line.get('time_after', '-')} | {line.get('time_before', '-')} |")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -39,6 +39,11 @@ class ResumeError(ValueError):
     """A run cannot be resumed as asked; the message names the argument and what the checkpoint holds."""
 
 
+def _numbers_config(config) -> dict:
+    """The hyper-parameters that decide a run's numbers (where its targets are computed does not)."""
+    return {k: v for k, v in config.to_json().items() if k != "targets_process"}
+
+
 def _resumed(fresh: Agent, out, steps: int):
     """The agent, trainer and timeline of the checkpoint in ``out``, which must be ``fresh``'s run."""
     agent, target = load_with_target(out)
@@ -46,7 +51,7 @@ def _resumed(fresh: Agent, out, steps: int):
             "conditioning": (agent.conditioning and agent.conditioning.spec, fresh.conditioning and fresh.conditioning.spec),
             "utilities": ([u.to_json() for u in agent.utilities], [u.to_json() for u in fresh.utilities]),
             "support": (agent.support.to_json(), fresh.support.to_json()),
-            "config": (agent.config.to_json(), fresh.config.to_json()),
+            "config": (_numbers_config(agent.config), _numbers_config(fresh.config)),
             "seed": (agent.seed, fresh.seed), "algorithm": (agent.algorithm, fresh.algorithm)}
     for name, (stored, given) in what.items():
         if stored != given:
@@ -168,6 +173,7 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
         interrupted = True
         eval_hook(agent.steps, trainer.evaluate(agent), trainer)
     finally:
+        trainer.close()
         if bar is not None:
             bar.close()
         if logger is not None:

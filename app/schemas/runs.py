@@ -48,3 +48,7 @@ class RunInfo(BaseModel):
     agent_id: str | None
     error: str | None
     created: str
+    resumable: bool = Field(False, description="failed or cancelled with a checkpoint (holding the trainer's state) "
+                                               "short of steps_total: POST /api/runs/{id}/resume trains it on")
+    resume_step: int | None = Field(None, description="the step of that checkpoint, which a resume continues from "
+                                                      "(null unless resumable)")

@@ -2,7 +2,10 @@
 
 The server process never trains: a run is validated here (before anything is allocated), then
 `run_worker.main` trains in a "spawn" child with one torch thread, reporting through a Queue.
-A child that dies without saying "done" (e.g. SIGKILL) marks its run failed with the reason.
+A child that dies without saying "done" (e.g. SIGKILL) marks its run failed with the reason; a child
+whose server dies (however: SIGKILL included) stops with a checkpoint and ends within seconds
+(`run_worker.exit_with_server`). Every checkpoint of a run holds the trainer's state, so that a failed or
+cancelled run can be resumed from it, under its id and in its folder, up to its budget (`RunManager.resume`).
 """
 from __future__ import annotations
 
@@ -26,15 +29,17 @@ from pathlib import Path
 import mocdqn
 from mocdqn import algorithms
 from mocdqn.core import MAX_ATOMS
+from mocdqn.io.checkpoint import CONFIG_NAME, CheckpointError, read_config
 from mocdqn.io.files import atomic_write_bytes
 from mocdqn.utilities import MAX_FAMILY, UtilityError, condition
 
 from ..errors import from_library
 from . import run_worker
-from .errors import Busy, Invalid, LimitReached, NotFound, Unavailable
+from .errors import Busy, Invalid, LimitReached, NotFound, OutsideFolder, Unavailable
 from .registry import Registry
 
 ACTIVE = ("queued", "running")
+RESUMABLE = ("failed", "cancelled")     # the endings a run can be resumed from (with a checkpoint short of its budget)
 RECORD_NAME = "run.json"   # each run's record, beside its logs: runs outlive a server restart
 RECORD_VERSION = 1
 log = logging.getLogger("mocdqn.app.runs")
@@ -58,13 +63,21 @@ class Run:
     stop: object = None
     cancel_requested: bool = False
     cancelled_at: float = 0.0
+    resume_step: int | None = None      # the step of the checkpoint a resume continues from (an ended, resumable run)
+    event_base: int = 0                 # the SSE id of events[0]: the events of earlier attempts, before a resume
     cond: threading.Condition = field(default_factory=threading.Condition)
     listeners: list = field(default_factory=list)      # [(event loop, asyncio.Event)] of the open event streams
 
     def info(self) -> dict:
         return {"id": self.id, "status": self.status, "steps_done": self.steps_done, "steps_total": self.steps_total,
                 "evaluations": list(self.evaluations), "agent_id": self.agent_id, "error": self.error,
-                "created": self.created}
+                "created": self.created, "resumable": self.resumable,
+                "resume_step": self.resume_step if self.resumable else None}
+
+    @property
+    def resumable(self) -> bool:
+        """Failed or cancelled with a checkpoint (holding the trainer's state) short of its budget."""
+        return self.status in RESUMABLE and self.resume_step is not None
 
     @contextlib.contextmanager
     def subscribe(self):
@@ -176,6 +189,33 @@ def build_spec(req: dict, max_steps: int) -> dict:
             "config": config}
 
 
+def resume_point(out: Path, steps_total: int) -> tuple[int | None, str]:
+    """The step the checkpoint in the run folder ``out`` would be resumed from, or None and why not.
+
+    Reads ``config.json`` only (JSON, nothing unpickled) and checks that the trainer state it names
+    is there; the worker checks that file's SHA-256 as it loads it.
+    """
+    if not (out / CONFIG_NAME).is_file():
+        return None, "it has no checkpoint to resume from (it stopped before its first evaluation)"
+    try:
+        cfg = read_config(out)
+    except CheckpointError as e:
+        return None, f"its checkpoint does not load ({e})"
+    steps = cfg.get("steps")
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        return None, f"its checkpoint's {CONFIG_NAME} gives no step count"
+    if steps >= steps_total:
+        return None, f"its checkpoint is already complete ({steps:,} of {steps_total:,} steps)"
+    entry = cfg.get("trainer")
+    if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
+        return None, (f"its checkpoint (step {steps:,}) holds no trainer state to resume from "
+                      "(it was written before dashboard runs saved one); start a new run")
+    name = Path(entry["file"]).name     # never a path out of the folder
+    if not (out / name).is_file():
+        return None, f"the trainer state its checkpoint (step {steps:,}) names, {name}, is missing"
+    return steps, ""
+
+
 class RunManager:
     def __init__(self, registry: Registry, checkpoints_dir: Path, max_concurrent: int, max_steps: int):
         self.registry = registry
@@ -220,6 +260,7 @@ class RunManager:
                                                                     f"dashboard-runs/{run.id}").id
                 except Exception as e:  # noqa: BLE001 - a damaged checkpoint: say so in the run
                     run.status, run.error = "failed", f"run: finished, but its checkpoint did not load: {e}"
+            self._refresh_resume(run)
             run.events.append(("done", run.info()))
             self._runs[run.id] = run
             if run.status != data["status"]:   # only a changed ending is rewritten: start-up stays read-only
@@ -237,6 +278,26 @@ class RunManager:
             raise NotFound("run", f"run: unknown run {run_id!r}")
         return run
 
+    def _inside(self, run: Run) -> bool:
+        """Whether the run's folder is a folder of the runs directory (not a symbolic link leading out)."""
+        try:
+            return run.out.resolve().parent == self.root.resolve()
+        except (OSError, RuntimeError):
+            return False
+
+    def _refresh_resume(self, run: Run) -> str:
+        """Set ``run.resume_step`` from its folder (None unless it ended failed or cancelled); returns why
+        it cannot be resumed ("" when it can)."""
+        if run.status not in RESUMABLE:
+            why = f"it is {run.status}"
+            step = None
+        elif not self._inside(run):
+            step, why = None, "its folder leads outside the runs directory (a symbolic link?)"
+        else:
+            step, why = resume_point(run.out, run.steps_total)
+        run.resume_step = step
+        return why
+
     # ------------------------------------------------------------------ control
     def start(self, req: dict) -> Run:
         spec = build_spec(req, self.max_steps)
@@ -248,23 +309,70 @@ class RunManager:
                                             f"(max_concurrent_runs); {active} are running or stopping: wait or cancel one")
             run_id = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:6]
             run = Run(run_id, spec, self.root / run_id, spec["steps"],
-                      _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
-            self._runs[run_id] = run
+                      _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), stop=self._ctx.Event())
+            self._runs[run_id] = run       # with its stop Event: a DELETE may come before its worker starts
+        self._launch(run)
+        return run
+
+    def resume(self, run_id: str) -> Run:
+        """Train a failed or cancelled run on from its last checkpoint up to its budget, under the same id
+        and in the same folder (its logs truncated to that checkpoint's step and continued). It counts
+        towards max_concurrent_runs as a new run does. Raises NotFound, Busy (it is queued, running or
+        still stopping, finished, has no checkpoint holding the trainer's state short of its budget, or a
+        worker of an earlier server still holds its folder), OutsideFolder or LimitReached."""
+        run = self.get(run_id)
+        with self._lock:
+            if not run.finished:
+                raise Busy("run", f"run: {run_id!r} is {run.status}; only a failed or cancelled run can be resumed")
+            if not run.ended:
+                raise Busy("run", f"run: {run_id!r} is still stopping (its worker is saving a checkpoint); "
+                                  "resume it once it has ended (event: done)")
+            if run.status == "finished":
+                raise Busy("run", f"run: {run_id!r} is finished ({run.steps_done:,} of {run.steps_total:,} steps); "
+                                  "there is nothing to resume")
+            if not self._inside(run):
+                raise OutsideFolder("run", f"run: the folder of {run_id!r} leads outside the runs directory "
+                                           "(a symbolic link?); it is not trained into")
+            why = self._refresh_resume(run)
+            if run.resume_step is None:
+                raise Busy("run", f"run: {run_id!r} cannot be resumed: {why}")
+            if run_worker.folder_in_use(run.out):
+                raise Busy("run", f"run: {run_id!r}: a training process of an earlier server still writes into its "
+                                  "folder (it ends within seconds of that server); try again then")
+            active = sum(1 for r in self._runs.values() if not r.ended)
+            if active >= self.max_concurrent:
+                raise LimitReached("runs", f"runs: at most {self.max_concurrent} runs may train at once "
+                                            f"(max_concurrent_runs); {active} are running or stopping: wait or cancel one")
+            step = run.resume_step
+            with run.cond:
+                # a new event log, which replays the curve so far: the SSE ids go on from the last attempt's
+                run.event_base += len(run.events)
+                run.evaluations = [e for e in run.evaluations if int(e.get("steps", 0)) <= step]
+                run.events = [("eval", row) for row in run.evaluations]
+                run.status, run.error, run.agent_id, run.steps_done, run.resume_step = "queued", None, None, step, None
+                run.cancel_requested, run.cancelled_at, run.stop = False, 0.0, self._ctx.Event()
+        self._launch(run, resume=True)
+        return run
+
+    def _launch(self, run: Run, resume: bool = False) -> None:
+        """Start the run's worker (``resume``: from the checkpoint in its folder) and the thread watching it;
+        ``run.stop`` is set up already (a cancel before the worker starts stops it at its first pass)."""
         run.out.mkdir(parents=True, exist_ok=True)
-        run.stop = self._ctx.Event()
         q = self._ctx.Queue()
-        run.process = self._ctx.Process(target=run_worker.main, args=(spec, str(run.out), run.stop, q),
-                                        name=f"mocdqn-run-{run_id}", daemon=True)
+        # the worker watches this process (the server) and ends with it, however it ends
+        run.process = self._ctx.Process(target=run_worker.main, args=(run.spec, str(run.out), run.stop, q),
+                                        kwargs={"parent": os.getpid(), "resume": resume},
+                                        name=f"mocdqn-run-{run.id}", daemon=True)
         try:
             run.process.start()
         except OSError as e:        # no memory or processes left: say so, do not leave a "running" ghost
-            self._set(run, ("done", {}), status="failed", error=f"run: could not start a training process ({e})")
-            run.events[-1] = ("done", run.info())
+            self._set(run, status="failed", error=f"run: could not start a training process ({e})")
+            self._refresh_resume(run)
+            self._set(run, ("done", run.info()))
             raise Unavailable("runs", f"runs: could not start a training process ({e})") from None
         self._set(run, status="running")
         self._save_record(run)
-        threading.Thread(target=self._watch, args=(run, q), name=f"watch-{run_id}", daemon=True).start()
-        return run
+        threading.Thread(target=self._watch, args=(run, q), name=f"watch-{run.id}", daemon=True).start()
 
     def cancel_or_delete(self, run_id: str) -> Run:
         """Cancel a queued/running run; delete an ended one: its record, its agent and its folder (logs, checkpoint)."""
@@ -361,6 +469,7 @@ class RunManager:
             self._set(run, status="failed" if not run.cancel_requested else "cancelled", error=f"run: training failed: {payload}")
         else:
             self._set(run, status="failed" if not run.cancel_requested else "cancelled", error=payload)
+        self._refresh_resume(run)
         self._save_record(run)
         self._set(run, ("done", run.info()))
 

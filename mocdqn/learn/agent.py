@@ -63,7 +63,18 @@ def expected_utilities(probs: torch.Tensor, returns: torch.Tensor, utilities: Se
         ``[M, B, A]``: ``sum_k p_k u_m(returns_k)``.
     """
     u = evaluate_many(utilities, returns)                            # [M, B, K], one call per utility family
-    return torch.einsum("mbak,mbk->mba", probs, u.to(probs.dtype))
+    return expectation(probs, u.to(probs.dtype))
+
+
+def expectation(probs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """``sum_k probs[m, b, a, k] u[m, b, k]``: ``[M, B, A, K], [M, B, K] -> [M, B, A]``.
+
+    One batched matrix-vector product for one learner; for several, an element-wise product summed
+    over the atoms (a ``[M * B]``-batched product runs a slow path: DST family, M = 5, B = 64, K = 1014:
+    1.77 ms against 0.30 ms; M = 1: 0.05 ms against 0.07 ms)."""
+    if probs.shape[0] == 1:
+        return torch.einsum("mbak,mbk->mba", probs, u)
+    return torch.linalg.vecdot(probs, u.unsqueeze(-2))
 
 
 def softmax_policy(q: torch.Tensor, temperature: float, epsilon: float) -> torch.Tensor:
@@ -348,7 +359,7 @@ class Agent:
             else:
                 stack = utilities or (self.utility_stack if learner is None else self._learner_stacks[learner])
                 u = atom_utilities(stack, self.atoms, accrued_t, t_t, self.gamma).to(p.dtype)   # [M, B, K]
-            q = torch.einsum("mbak,mbk->mba", p if learner is None else p[None], u)
+            q = expectation(p if learner is None else p[None], u)
             if learner is not None:
                 q = q[0]
             return mask_illegal(q, self.legal(obs))

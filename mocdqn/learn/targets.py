@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from ..core import project
-from .agent import Agent, mask_illegal
+from .agent import Agent, expectation, mask_illegal
 from .replay import Batch, ReplayBuffer
 
 
@@ -48,7 +48,7 @@ def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: tor
     M, B, A, K = p_select.shape
     u = agent.atom_utilities(accrued, t, theta).to(p_select.dtype)                                # [M, B, K]
     if not across_learners:
-        q = torch.einsum("mbak,mbk->mba", p_select, u)
+        q = expectation(p_select, u)
         if legal is not None:
             q = mask_illegal(q, legal)
         greedy = q.argmax(-1)
@@ -90,6 +90,24 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
     discounts = (gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]).expand(B, -1)
     target = project(p_star, rewards, discounts, agent.support)                   # kernels shared by the M learners
     return a_star, target
+
+
+def one_step_targets(agent: Agent, target_net, batch: Batch, across_learners: bool = False,
+                     select_net=None) -> torch.Tensor:
+    """The projected one-step Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6) from ``target_net``;
+    ``select_net`` (Double DQN) chooses the bootstrap action, else the target network does."""
+    gamma = agent.gamma
+    t = torch.as_tensor(batch.t)
+    rewards = torch.as_tensor(batch.rewards)
+    dones = torch.as_tensor(batch.dones)
+    next_accrued = torch.as_tensor(batch.accrued) + gamma[None, :] ** t.float()[:, None] * rewards
+    x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1, batch.theta)
+    p_next = torch.softmax(target_net(x_next), dim=-1)                                  # [M, B, A, K]
+    p_select = torch.softmax(select_net(x_next), dim=-1) if select_net is not None else p_next
+    legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
+    _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
+                                    across_learners=across_learners, theta=batch.theta)
+    return target
 
 
 def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, batch: Batch, n: int,

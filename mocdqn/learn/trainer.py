@@ -25,10 +25,11 @@ import torch
 
 from ..core import Support
 from ..core.runtime import tune_allocator
+from . import target_worker
 from .agent import Agent, softmax_policy
 from .config import Config
 from .replay import Batch, PrioritizedReplayBuffer, ReplayBuffer
-from .targets import categorical_targets, nstep_targets
+from .targets import nstep_targets, one_step_targets
 
 Evaluate = Callable[[Agent], list[Any]]
 
@@ -88,6 +89,9 @@ class Trainer:
         self.last_stats: UpdateStats | None = None
         self._pool: ThreadPoolExecutor | None = None        # the second thread of update_overlapped
         self._ahead: tuple[Batch, torch.Tensor, torch.Tensor] | None = None
+        self._worker = None                                  # the targets' process (start_target_process)
+        self._worker_failed = False
+        self._worker_checked = False
         # The loss needs only the taken actions' logits: with more than two actions the output layer
         # runs for those alone; with two, grouping the batch by action costs about what it saves
         # (forward and backward of the network, ms: Fruit-Tree 1.83 taken / 1.76 all, Table 1's five
@@ -206,18 +210,8 @@ class Trainer:
             if cfg.n_step > 1:
                 return nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
                                      self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all")
-            gamma = agent.gamma
-            t = torch.as_tensor(batch.t)
-            rewards = torch.as_tensor(batch.rewards)
-            dones = torch.as_tensor(batch.dones)
-            next_accrued = torch.as_tensor(batch.accrued) + gamma[None, :] ** t.float()[:, None] * rewards
-            x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1, batch.theta)
-            p_next = torch.softmax(self.target(x_next), dim=-1)                 # [M, B, A, K]
-            p_select = torch.softmax(agent.network(x_next), dim=-1) if cfg.double_dqn else p_next
-            legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
-            _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
-                                            across_learners=cfg.bootstrap_from == "all", theta=batch.theta)
-            return target
+            return one_step_targets(agent, self.target, batch, cfg.bootstrap_from == "all",
+                                    select_net=agent.network if cfg.double_dqn else None)
 
     @property
     def overlapping(self) -> bool:
@@ -236,20 +230,112 @@ class Trainer:
         :meth:`update` would: the same numbers on any machine and any number of cores, the two halves
         of a step on two cores.
         """
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mocdqn-targets")
         if self._ahead is None:
             first = self.sample(step)
             self._ahead = (first, *self._prepare(first))
         batch, target, x = self._ahead
         following = self.sample(step)
-        future = self._pool.submit(self._prepare, following)
-        try:
-            stats = self._learn(batch, target, soft_update=False, x=x)
-        finally:
-            self._ahead = (following, *future.result())
+        worker = self._worker if self._worker is not None and self._worker_ready() else None
+        if worker is not None:
+            try:
+                worker.submit(following)
+            except RuntimeError as e:
+                self._worker_lost(e)
+                worker = None
+        if worker is not None:
+            try:
+                stats = self._learn(batch, target, soft_update=False, x=x)
+            finally:
+                self._ahead = (following, *self._worker_result(following))
+        else:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mocdqn-targets")
+            future = self._pool.submit(self._prepare, following)
+            try:
+                stats = self._learn(batch, target, soft_update=False, x=x)
+            finally:
+                self._ahead = (following, *future.result())
         self._soft_update(self.config.tau)
         return stats
+
+    # ------------------------------------------------- the targets' process
+    @property
+    def overlap_mode(self) -> str:
+        """Where the next step's targets are computed: "process", "thread" or "off" (not overlapped)."""
+        if not self.overlapping:
+            return "off"
+        return "process" if self._worker is not None else "thread"
+
+    def start_target_process(self, steps: int | None = None, wait: bool = False) -> bool:
+        """Start the process that computes overlapped targets (:mod:`.target_worker`) if
+        ``config.targets_process`` asks for it: "on" always, "auto" for a run of at least
+        :data:`~.target_worker.AUTO_MIN_STEPS` steps where a process can start. Until it is ready
+        (about 2 s) the thread computes them; ``wait``: wait for it. Returns whether one runs."""
+        mode = self.config.targets_process
+        if self._worker is not None or not self.overlapping or mode == "off" or self._worker_failed:
+            return self._worker is not None
+        if mode == "auto" and (steps is None or steps < target_worker.AUTO_MIN_STEPS):
+            return False
+        try:
+            self._worker = target_worker.TargetProcess(self.agent, self.target, self.config.batch_size)
+        except Exception as e:                                    # e.g. inside a daemonic process
+            if mode == "on":
+                raise RuntimeError(f"targets_process='on': cannot start the targets' process ({e})") from e
+            self._worker_failed = True
+            return False
+        self._worker_checked = False
+        if wait:
+            try:
+                self._worker.ready(wait=True)
+            except RuntimeError as e:
+                self._worker_lost(e)
+        return self._worker is not None
+
+    def _worker_ready(self) -> bool:
+        try:
+            return self._worker.ready()
+        except RuntimeError as e:
+            self._worker_lost(e)
+            return False
+
+    def _worker_lost(self, error: RuntimeError) -> None:
+        """The process failed or exited: "on" says so, "auto" goes on with the thread."""
+        self._drop_worker()
+        if self.config.targets_process == "on":
+            raise error
+
+    def _worker_result(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+        """The process's targets of ``batch``; the first are checked against this process's own."""
+        try:
+            target, x = self._worker.result()
+        except RuntimeError as e:
+            self._worker_lost(e)
+            return self._prepare(batch)
+        if self._worker_checked:
+            return target, x
+        own_target, own_x = self._prepare(batch)
+        if torch.equal(own_target, target) and torch.equal(own_x, x):
+            self._worker_checked = True
+            return target, x
+        self._drop_worker()                           # it rebuilt a different agent: keep the thread
+        if self.config.targets_process == "on":
+            raise RuntimeError("targets_process='on': the targets' process computes other targets than the trainer "
+                               "(an agent that its JSON description does not rebuild)")
+        return own_target, own_x
+
+    def _drop_worker(self) -> None:
+        if self._worker is not None:
+            self._worker.close()
+        self._worker, self._worker_failed = None, True
+
+    def close(self) -> None:
+        """Stop the targets' process and thread, if any (the trainer can go on: it then uses a thread)."""
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     def _prepare(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         """What a gradient step needs before it touches the online network: targets and input features."""
@@ -428,6 +514,7 @@ class Trainer:
         cfg = self.config
         self.total_steps = start + steps
         end = start + steps
+        self.start_target_process(steps)          # started now, it is ready by the first gradient steps
         last: list[Any] = []
         step = start
         while step < end:

@@ -62,7 +62,7 @@ export function initialState(view) {
     view3d: null, // {seq, action, ok}: the viser scene last drawn
     use3d: null, // "viser" | "plotly" | "projections"
     webgl: false,
-    run: null, // {id, status, stepsDone, stepsTotal, error, following, cancelling}: the run followed
+    run: null, // {id, status, stepsDone, stepsTotal, error, following, cancelling, resumable, resumeStep}: the run shown
     runCurve: null, // {id, evaluations}: its learning curve
     messages: [], // [{id, text, kind, key}]
     pngScale: 2,
@@ -133,7 +133,7 @@ export function createActions(store, api) {
       return;
     }
     await store.idle(); // the views have set up (the 3-D view has chosen viser or plotly)
-    resumeRun();
+    followActiveRun();
     const { agents, agent: wanted } = store.get();
     if (!agents.length) {
       showMessage("no agents loaded: train one below or load a checkpoint", "info");
@@ -553,7 +553,7 @@ export function createActions(store, api) {
     };
     store.set({
       run: { id: run.id, status: run.status, stepsDone: run.steps_done ?? 0, stepsTotal: run.steps_total ?? 1,
-        error: run.error ?? null, following: true, cancelling: false },
+        error: run.error ?? null, following: true, cancelling: false, resumable: false, resumeStep: null },
       runCurve: { id: run.id, evaluations: [...(run.evaluations || [])] },
     });
     closeRun = api.followRun(run.id, {
@@ -566,7 +566,7 @@ export function createActions(store, api) {
       done: async (info) => {
         if (info) {
           patchRun({ status: info.status, stepsDone: info.steps_done ?? 0, stepsTotal: info.steps_total ?? 1, error: info.error ?? null,
-            following: false, cancelling: false });
+            following: false, cancelling: false, resumable: Boolean(info.resumable), resumeStep: info.resume_step ?? null });
           if (info.evaluations?.length) setCurve(info.evaluations);
           if (info.status === "failed") showMessage(`run ${info.id} failed: ${info.error}`);
         } else {
@@ -579,14 +579,44 @@ export function createActions(store, api) {
     });
   }
 
-  /** A run still going when the page (re)loads is followed again: its curve replays from the event log. */
-  async function resumeRun() {
+  /**
+   * A run still going when the page (re)loads is followed again: its curve replays from the event log.
+   * Otherwise the latest run, when it failed (say, its server stopped while it trained) and can be resumed,
+   * is shown with its curve and a Resume button.
+   */
+  async function followActiveRun() {
     try {
-      const active = (await api.getRuns()).filter((r) => r.status === "running" || r.status === "queued");
-      if (active.length) followRun({ ...active[active.length - 1], evaluations: [] });
+      const runs = await api.getRuns();
+      const active = runs.filter((r) => r.status === "running" || r.status === "queued");
+      if (active.length) {
+        followRun({ ...active[active.length - 1], evaluations: [] });
+        return;
+      }
+      const latest = runs[runs.length - 1];
+      if (latest?.status === "failed" && latest.resumable && !store.get("run")) {
+        store.set({
+          run: { id: latest.id, status: latest.status, stepsDone: latest.steps_done, stepsTotal: latest.steps_total,
+            error: latest.error, following: false, cancelling: false, resumable: true, resumeStep: latest.resume_step },
+          runCurve: { id: latest.id, evaluations: [...latest.evaluations] },
+        });
+      }
     } catch {
       // Listing runs is a convenience here; the form still works.
     }
+  }
+
+  /** Train the run shown (failed or cancelled) on from its last checkpoint; its event log replays the curve. */
+  async function resumeRun() {
+    const run = store.get("run");
+    if (!run?.resumable || run.following) return;
+    let info;
+    try {
+      info = await api.resumeRun(run.id);
+    } catch (error) {
+      showError(error, "resume");
+      return;
+    }
+    followRun({ ...info, evaluations: [] });
   }
 
   async function cancelRun() {
@@ -640,7 +670,7 @@ export function createActions(store, api) {
   return {
     init, selectAgent, selectState, resetConditioning, setAccrued, setT, setLearner, setPair, setCompare, chooseAction,
     setToggle, setPngScale, editUtility, typeUtility, resetUtility, refresh, setPolicy, runSweep, restoreSweep,
-    setTimelineIndex, drawViser, setUse3d, startRun, cancelRun, loadCheckpoint, exportDistribution,
+    setTimelineIndex, drawViser, setUse3d, startRun, cancelRun, resumeRun, loadCheckpoint, exportDistribution,
     showMessage, showError, clearMessage, dismiss, currentState,
   };
 }

@@ -58,6 +58,7 @@ export const startRun = (body) => request("POST", "/api/runs", body);
 export const getRuns = () => request("GET", "/api/runs");
 export const getRun = (runId) => request("GET", `/api/runs/${enc(runId)}`);
 export const cancelRun = (runId) => request("DELETE", `/api/runs/${enc(runId)}`);
+export const resumeRun = (runId) => request("POST", `/api/runs/${enc(runId)}/resume`);
 
 export function getTimeline(agentId, pair, learner) {
   const query = new URLSearchParams({ objectives: pair.join(",") });

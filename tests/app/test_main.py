@@ -30,7 +30,7 @@ def test_openapi_lists_every_endpoint(client):
     for p in ("/healthz", "/api/config", "/api/utilities", "/api/agents", "/api/agents/load",
               "/api/agents/{agent_id}/states", "/api/agents/{agent_id}/distribution", "/api/agents/{agent_id}/export",
               "/api/agents/{agent_id}/timeline", "/api/view3d", "/api/runs", "/api/runs/{run_id}",
-              "/api/runs/{run_id}/events"):
+              "/api/runs/{run_id}/events", "/api/runs/{run_id}/resume"):
         assert p in paths, p
 
 
@@ -39,6 +39,29 @@ def test_plotly_served_locally(client):
     assert r.status_code == 200
     assert r.headers["content-type"].startswith("text/javascript")
     assert len(r.content) > 1_000_000 and b"plotly" in r.content[:2000].lower()
+
+
+def test_plotly_is_compressed_cached_and_revalidated(client):
+    from app.main import PLOTLY_JS
+
+    r = client.get("/vendor/plotly.min.js", headers={"Accept-Encoding": "gzip"})
+    assert r.status_code == 200 and r.headers["content-encoding"] == "gzip"
+    assert int(r.headers["content-length"]) < PLOTLY_JS.stat().st_size / 2       # sent compressed
+    assert r.content == PLOTLY_JS.read_bytes()                                   # (httpx decompresses it)
+    assert "max-age=" in r.headers["cache-control"] and r.headers["vary"] == "Accept-Encoding"
+    again = client.get("/vendor/plotly.min.js", headers={"If-None-Match": r.headers["etag"]})
+    assert again.status_code == 304 and not again.content
+    plain = client.get("/vendor/plotly.min.js", headers={"Accept-Encoding": "identity"})
+    assert "content-encoding" not in plain.headers and plain.content == PLOTLY_JS.read_bytes()
+
+
+def test_static_files_are_compressed_and_revalidated(client, settings):
+    r = client.get("/static/js/main.js", headers={"Accept-Encoding": "gzip"})
+    assert r.status_code == 200 and r.headers["content-encoding"] == "gzip"
+    assert r.content == (settings.static_dir / "js" / "main.js").read_bytes()
+    assert r.headers["cache-control"] == "no-cache"                              # always revalidated
+    again = client.get("/static/js/main.js", headers={"If-None-Match": r.headers["etag"]})
+    assert again.status_code == 304
 
 
 def test_index_and_static(client, settings):

@@ -70,13 +70,16 @@ export function mountRuns(store, actions) {
     if (!run) return null;
     const status = $("run-status");
     const going = run.status === "running" || run.status === "queued";
+    const resumable = Boolean(run.resumable && !run.following);
     status.textContent = run.cancelling && going ? `run ${run.id}: cancelling…`
-      : `run ${run.id}: ${run.status}${going ? ` · ${run.stepsDone} / ${run.stepsTotal} steps` : ""}${run.error ? ` · ${run.error}` : ""}`;
+      : `run ${run.id}: ${run.status}${going ? ` · ${run.stepsDone} / ${run.stepsTotal} steps` : ""}${run.error ? ` · ${run.error}` : ""}`
+        + (resumable ? ` · resumable from step ${run.resumeStep} of ${run.stepsTotal}` : "");
     const progress = $("run-progress");
     progress.hidden = false;
     progress.max = run.stepsTotal;
     progress.value = run.stepsDone;
     $("train-cancel").disabled = !run.following;
+    $("train-resume").hidden = !resumable;
     $("train-start").disabled = Boolean(run.following);
     $("curve-card").hidden = false;
     $("train-panel").dataset.rendered = String(rev);
@@ -94,6 +97,7 @@ export function mountRuns(store, actions) {
     actions.startRun(runBody());
   });
   $("train-cancel").addEventListener("click", () => actions.cancelRun());
+  $("train-resume").addEventListener("click", () => actions.resumeRun());
   $("train-env").addEventListener("change", (e) => {
     applyEnvironment(store.get("environments").find((env) => env.name === e.target.value));
   });
