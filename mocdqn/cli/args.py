@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..core import Support
-from ..envs import environment_names, make_task
+from ..envs import environment, environment_names, make_task
 from ..learn.config import Config, default_config
 from ..learn.hyperparameters import allowed, python_type
 
@@ -51,6 +51,26 @@ def task_from_args(args):
                      horizon=args.horizon)
 
 
+def _shown(value: Any) -> str:
+    if isinstance(value, tuple | list):
+        return ",".join(str(v) for v in value)
+    if value is None:
+        return "none"
+    return str(value)
+
+
+def default_text(name: str) -> str:
+    """The default of hyper-parameter ``name`` and, where an environment's tuned defaults differ, theirs
+    (``%`` escaped for argparse)."""
+    base = Config.__pydantic_fields__[name].default
+    own = {env: environment(env).config[name] for env in environment_names()
+           if name in environment(env).config and environment(env).config[name] != base}
+    text = f"Default: {_shown(base)}"
+    if own:
+        text += " (" + ", ".join(f"{env} {_shown(v)}" for env, v in sorted(own.items())) + ")"
+    return (text + ".").replace("%", "%%")
+
+
 def add_config_args(p: argparse.ArgumentParser) -> None:
     """One flag per `Config` field, from its type and docstring; unset flags stay None (the
     environment's tuned defaults apply)."""
@@ -58,7 +78,7 @@ def add_config_args(p: argparse.ArgumentParser) -> None:
     for name, info in Config.__pydantic_fields__.items():
         flag, dest = "--" + name.replace("_", "-"), f"hp_{name}"
         kind, choices = python_type(info.annotation)
-        help_text = f"{info.description} Allowed: {allowed(info.annotation, info.metadata)}."
+        help_text = f"{info.description} Allowed: {allowed(info.annotation, info.metadata)}. {default_text(name)}"
         if kind is bool:
             g.add_argument(flag, dest=dest, action=argparse.BooleanOptionalAction, default=None, help=help_text)
         elif kind is tuple:

@@ -248,3 +248,24 @@ def test_output_into_a_closed_pipe_ends_quietly():
     os.close(write_end)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0 and b"Traceback" not in err and b"BrokenPipe" not in err, err.decode()
+
+
+def test_train_help_shows_every_hyper_parameters_default(capsys):
+    """`mocdqn train --help` gives each hyper-parameter's default and the environments' own where they differ."""
+    from mocdqn.learn.config import Config
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    import re
+
+    out = " ".join(capsys.readouterr().out.split())          # argparse wraps lines
+    options = out[out.index("hyper-parameters ("):]
+    for name in Config.__pydantic_fields__:
+        flag = "--" + name.replace("_", "-")
+        at = re.search(re.escape(flag) + r"[ ,]", options).start()
+        start = at + len(flag) + 1
+        if options.startswith(", --no-", at + len(flag)):    # a boolean's two spellings
+            start = options.index("--no-", at) + len(flag) + 3
+        following = options[at:options.find(" --", start)]
+        assert "Default: " in following, flag
+    assert "Default: 0.0005 (deep-sea-treasure 0.001, toy 0.001)" in out.replace("- ", "-")
