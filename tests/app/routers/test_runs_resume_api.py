@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
 from pathlib import Path
 
 import pytest
@@ -21,6 +20,7 @@ import mocdqn
 from app.services.runs import RECORD_NAME, RECORD_VERSION, build_spec
 
 from ...sse import parse_sse
+from .test_runs_api import wait as wait_run
 
 REPO = Path(__file__).resolve().parents[3]
 TOY = {"env": "toy", "utility": "product", "seed": 0}
@@ -57,14 +57,7 @@ def resume_client(settings, tmp_path_factory):
 
 
 def wait(client, run_id, until, timeout=180.0):
-    deadline = time.monotonic() + timeout
-    while True:
-        info = client.get(f"/api/runs/{run_id}").json()
-        if until(info):
-            return info
-        if time.monotonic() > deadline:
-            raise AssertionError(f"run {run_id} did not get there in {timeout}s: {info}")
-        time.sleep(0.2)
+    return wait_run(client, run_id, until, timeout)
 
 
 def test_unknown_run_is_404(resume_client, client_error):
