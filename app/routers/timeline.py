@@ -13,6 +13,9 @@ router = APIRouter(prefix="/api/agents", tags=["agents"])
 
 @router.get("/{agent_id}/timeline", response_model=None, responses={200: {"model": TimelineResponse}})
 def get_timeline(entry: AgentDep, objectives: str = Query("0,1", description="the pair, e.g. 0,1"),
-                 learner: int = Query(0, ge=0)) -> JSONResponse:
+                 learner: int = Query(0, ge=0),
+                 utility: str | None = Query(None, max_length=2000,
+                                             description="score the snapshots with this utility (compact spec or "
+                                                         "JSON) instead of the learner's own")) -> JSONResponse:
     with entry.lock:
-        return JSONResponse(timeline_service.timeline(entry, objectives, learner))
+        return JSONResponse(timeline_service.timeline(entry, objectives, learner, utility))

@@ -1,9 +1,9 @@
 """The training timeline of one decision point (GET /api/agents/{id}/timeline)."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 
 class TimelineResponse(BaseModel):
@@ -14,3 +14,7 @@ class TimelineResponse(BaseModel):
     pair: list[int]
     axes: list[list[float]]
     snapshots: list[dict[str, Any]]
+    learner: int
+    utility_spec: str = Field(description="the utility the snapshots' E[u] and greedy actions are scored with")
+    scored_by: Literal["learner", "given"] = Field(
+        description='"learner": the learner\'s own utility; "given": the utility asked for, re-scalarising the snapshot')

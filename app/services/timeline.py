@@ -4,8 +4,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+import mocdqn
 from mocdqn.io import checkpoint as ckpt
+from mocdqn.utilities import UtilityError
 
+from ..errors import from_library
 from .decision import PROB_DECIMALS
 from .errors import Invalid, NotFound
 from .registry import TIMELINE_NAME, AgentEntry
@@ -23,7 +26,10 @@ def parse_pair(text: str | None, d: int) -> tuple[int, int]:
     return pair[0], pair[1]
 
 
-def timeline(entry: AgentEntry, objectives: str | None, learner: int) -> dict:
+def timeline(entry: AgentEntry, objectives: str | None, learner: int, utility: str | None = None) -> dict:
+    """The snapshots of the decision point the timeline was recorded at (``state``, ``accrued``, ``t``:
+    the start, whatever the page shows), each action's E[u] under ``utility`` (default: the learner's
+    own, ``scored_by`` "learner"; else "given", the snapshot re-scalarised by that utility)."""
     agent = entry.agent
     task, support = agent.task, agent.support
     if not 0 <= learner < agent.n_learners:
@@ -42,8 +48,17 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int) -> dict:
     acc = np.zeros(task.n_objectives) if tl.accrued is None else np.asarray(tl.accrued, dtype=np.float64)
     scale = np.asarray(task.gamma, dtype=np.float64) ** int(tl.t)
     returns = acc[None, :] + scale[None, :] * support.atoms                     # [K, d]
+    own = agent.utilities[learner] if agent.utilities else agent.utility
+    if utility is None or not str(utility).strip():
+        scorer, scored_by = own, "learner"
+    else:
+        try:
+            scorer = mocdqn.utility(utility, n_objectives=task.n_objectives)
+        except UtilityError as e:
+            raise from_library(e, "utility") from None
+        scored_by = "learner" if scorer.spec == own.spec else "given"
     with torch.inference_mode():
-        u = agent.utilities[learner](torch.as_tensor(returns)).double().numpy()  # [K]
+        u = scorer(torch.as_tensor(returns)).double().numpy()  # [K]
     legal = task.legal_actions(np.asarray(task.observation(state))[None])[0]
     i, j = pair
     joints = np.round(support.marginal(probs, [i] if i == j else [i, j]), PROB_DECIMALS)
@@ -60,4 +75,5 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int) -> dict:
         })
     return {"state": list(state), "accrued": acc.tolist(), "t": int(tl.t),
             "steps": [int(x) for x in np.asarray(tl.steps)], "pair": list(pair),
-            "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]], "snapshots": snapshots, "learner": learner}
+            "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]], "snapshots": snapshots,
+            "learner": learner, "utility_spec": scorer.spec, "scored_by": scored_by}

@@ -370,6 +370,9 @@ export function createActions(store, api) {
       if (typeof sent !== "string") patch.utilitySpec = dist.utility_spec;
     }
     store.set(patch);
+    // the timeline scores its snapshots with the utility shown (it holds the start state's only: it says so)
+    const tl = store.get().timeline;
+    if (tl && (tl.utility_spec !== dist.utility_spec || tl.learner !== dist.learner)) loadTimeline();
     // Published once every panel has drawn it, and only for the latest request: what is drawn is then
     // the view in the URL (tests and users may rely on it from here on). Not awaited: the next request
     // need not wait for plotly.
@@ -489,7 +492,10 @@ export function createActions(store, api) {
     }
     let timeline;
     try {
-      timeline = await api.getTimeline(s.agentInfo.id, s.pair, s.learner ?? 0);
+      // the learner that answers the view, scored with the utility it shows (its own until the first answer)
+      const answered = s.dist && s.dist.agent === s.agentInfo.id ? s.dist : null;
+      timeline = await api.getTimeline(s.agentInfo.id, s.pair, answered?.learner ?? s.learner ?? 0,
+                                       answered?.utility_spec ?? null);
     } catch (error) {
       if (seq !== timelineSeq) return;
       store.set({ timeline: null });

@@ -60,9 +60,10 @@ export const getRun = (runId) => request("GET", `/api/runs/${enc(runId)}`);
 export const cancelRun = (runId) => request("DELETE", `/api/runs/${enc(runId)}`);
 export const resumeRun = (runId) => request("POST", `/api/runs/${enc(runId)}/resume`);
 
-export function getTimeline(agentId, pair, learner) {
+export function getTimeline(agentId, pair, learner, utility = null) {
   const query = new URLSearchParams({ objectives: pair.join(",") });
   if (learner !== null && learner !== undefined) query.set("learner", String(learner));
+  if (utility) query.set("utility", utility);
   return request("GET", `/api/agents/${enc(agentId)}/timeline?${query}`);
 }
 

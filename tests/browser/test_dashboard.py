@@ -487,6 +487,36 @@ def test_timeline_slider_scrubs_snapshots(page, live_server):
     assert_no_console_errors(page)
 
 
+def test_timeline_follows_the_learner_and_utility_shown_and_says_which_state_it_holds(page, live_server):
+    """The timeline scores its snapshots with the learner and utility the main card answers with (at the
+    last snapshot, the trained network: the same greedy action and E[u]); another state is named as not
+    the one its snapshots hold."""
+    info = agent_info(live_server)
+    if not info["has_timeline"]:
+        pytest.skip(f"{info['id']} has no timeline.safetensors")
+    spec = "dst-debt:debt=20,deadline=19"
+    open_dashboard(page, live_server, f"?agent={info['id']}&utility=dst-debt%3Adebt%3D20%2Cdeadline%3D19")
+    dist = live_server.api(f"/api/agents/{info['id']}/distribution", {"state": [0, 0], "utility": spec})
+    page.wait_for_selector(f"#timeline-card[data-utility='{dist['utility_spec']}']:not([hidden])", timeout=COMPUTE_MS)
+    timeline = live_server.api(f"/api/agents/{info['id']}/timeline?objectives=0,1&learner={dist['learner']}"
+                               f"&utility=dst-debt%3Adebt%3D20%2Cdeadline%3D19")
+    last = timeline["snapshots"][-1]
+    assert last["greedy_action"] == dist["greedy_action"]
+    eu = [a["expected_utility"] for a in dist["actions"]]
+    assert [a["expected_utility"] for a in last["actions"]] == pytest.approx(eu, rel=1e-3, abs=1e-3)  # float32 sums in another order
+    label = page.inner_text("#timeline-label")
+    assert dist["utility_spec"] in label and "not for state" not in label
+    # another state: the snapshots stay the start's, and the label says so
+    other = next(st for st in live_server.api(f"/api/agents/{info['id']}/states")["states"] if st["state"] != [0, 0])
+    before = rendered(page, "#timeline-card")
+    page.goto(f"{live_server.url}/?agent={info['id']}&state={other['id']}&utility=dst-debt%3Adebt%3D20%2Cdeadline%3D19")
+    wait_update(page, None)
+    page.wait_for_function("() => document.querySelector('#timeline-label').textContent.includes('not for state')",
+                           timeout=COMPUTE_MS)
+    assert f"state {other['id']}" in page.inner_text("#timeline-label") and before is not None
+    assert_no_console_errors(page)
+
+
 def test_api_errors_are_shown_with_their_detail(page, live_server):
     open_dashboard(page, live_server)
     page.fill("#load-path", "../outside")

@@ -8,7 +8,7 @@ export function mountTimeline(store, actions) {
   const card = $("timeline-card");
   const slider = $("timeline-slider");
 
-  store.subscribe(["timeline", "timelineIndex"], ({ timeline, timelineIndex, agentInfo }, changed, rev) => {
+  store.subscribe(["timeline", "timelineIndex", "state", "t"], ({ timeline, timelineIndex, agentInfo, state, t }, changed, rev) => {
     card.hidden = !timeline;
     if (!timeline || !agentInfo) return drawn(card, rev);
     if (changed.has("timeline")) slider.max = String(timeline.snapshots.length - 1);
@@ -22,8 +22,17 @@ export function mountTimeline(store, actions) {
       actions: agentInfo.action_names.map((name, a) => ({ action: a, name, legal: true })),
     };
     const dist = distributionFromSnapshot(base, timeline, index);
+    const here = stateKey(timeline.state);
+    const elsewhere = state && (state !== here || (t ?? 0) !== timeline.t);
+    const scored = timeline.scored_by === "given"
+      ? `E[u] under ${timeline.utility_spec} (the snapshots re-scalarised)`
+      : `E[u] under learner ${timeline.learner}'s own utility, ${timeline.utility_spec}`;
     $("timeline-label").textContent = `snapshot ${index + 1} of ${timeline.snapshots.length}: ${snapshot.steps} steps · ` +
-      `state ${stateKey(timeline.state)}, t = ${timeline.t}`;
+      `state ${here}, t = ${timeline.t}` +
+      (elsewhere ? ` (snapshots are kept for this decision point only, not for state ${state}, t = ${t ?? 0} shown above)` : "") +
+      ` · ${scored}`;
+    card.dataset.utility = timeline.utility_spec;
+    card.dataset.state = here;
     return drawn(card, rev, [
       react("timeline-heatmaps", compositeFigure(dist, { box: massBox(dist.actions), title: `after ${snapshot.steps} steps` })),
       react("timeline-plot", timelineFigure(timeline, agentInfo.action_names, index)),

@@ -44,3 +44,25 @@ def test_no_timeline_is_404(client, client_error, layout_root):
     info = client.post("/api/agents/load", json={"path": "user/no-timeline"}).json()
     assert info["has_timeline"] is False
     client_error(client.get(f"/api/agents/{info['id']}/timeline"), "agent", 404)
+
+
+def test_timeline_scored_with_a_given_utility(client, agents, app, client_error):
+    """?utility= re-scores every snapshot with that utility (the page passes the one it shows): E[u] and
+    the greedy action follow it, and the answer says which utility scored it."""
+    entry = app.state.registry.get("dst-deadlines")
+    tl = mocdqn.load_timeline(entry.directory)
+    agent = agents["dst-deadlines"]
+    own = client.get("/api/agents/dst-deadlines/timeline?learner=0").json()
+    assert own["scored_by"] == "learner" and own["utility_spec"] == agent.utilities[0].spec
+    same = client.get("/api/agents/dst-deadlines/timeline", params={"learner": 0, "utility": agent.utilities[0].spec})
+    assert same.json()["scored_by"] == "learner" and same.json()["snapshots"] == own["snapshots"]
+    spec = "dst-debt:debt=20,deadline=19"        # learner 4's; learner 0 is trained for deadline 15
+    body = client.get("/api/agents/dst-deadlines/timeline", params={"learner": 0, "utility": spec}).json()
+    assert body["scored_by"] == "given" and body["utility_spec"] == mocdqn.utility(spec, n_objectives=2).spec
+    u = mocdqn.utility(spec, n_objectives=2)(torch.as_tensor(agent.support.atoms)).double().numpy()
+    for s, snap in enumerate(body["snapshots"]):
+        probs = tl.probs[s, 0].astype(np.float64)
+        assert [a["expected_utility"] for a in snap["actions"]] == pytest.approx((probs @ u).tolist(), rel=1e-6, abs=1e-9)
+    assert [a["expected_utility"] for a in body["snapshots"][-1]["actions"]] != \
+        [a["expected_utility"] for a in own["snapshots"][-1]["actions"]]
+    client_error(client.get("/api/agents/dst-deadlines/timeline", params={"utility": "produkt"}), "utility", 422)
