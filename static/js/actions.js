@@ -372,7 +372,7 @@ export function createActions(store, api) {
     store.set(patch);
     // the timeline scores its snapshots with the utility shown (it holds the start state's only: it says so)
     const tl = store.get().timeline;
-    if (tl && (tl.utility_spec !== dist.utility_spec || tl.learner !== dist.learner)) loadTimeline();
+    if (tl && !sameTimelineAsk(timelineWanted(store.get()), tl.asked)) loadTimeline();
     // Published once every panel has drawn it, and only for the latest request: what is drawn is then
     // the view in the URL (tests and users may rely on it from here on). Not awaited: the next request
     // need not wait for plotly.
@@ -491,11 +491,11 @@ export function createActions(store, api) {
       return;
     }
     let timeline;
+    let asked;
     try {
       // the learner that answers the view, scored with the utility it shows (its own until the first answer)
-      const answered = s.dist && s.dist.agent === s.agentInfo.id ? s.dist : null;
-      timeline = await api.getTimeline(s.agentInfo.id, s.pair, answered?.learner ?? s.learner ?? 0,
-                                       answered?.utility_spec ?? null);
+      asked = timelineWanted(s);
+      timeline = await api.getTimeline(s.agentInfo.id, s.pair, asked.learner, asked.utility);
     } catch (error) {
       if (seq !== timelineSeq) return;
       store.set({ timeline: null });
@@ -503,7 +503,20 @@ export function createActions(store, api) {
       return;
     }
     if (seq !== timelineSeq) return; // asked again for another pair, learner or agent meanwhile
-    store.set({ timeline, timelineIndex: timeline.snapshots.length - 1 });
+    store.set({ timeline: { ...timeline, asked }, timelineIndex: timeline.snapshots.length - 1 });
+    // the main card answered meanwhile with another learner or utility: ask again for those
+    if (!sameTimelineAsk(timelineWanted(store.get()), asked)) loadTimeline();
+  }
+
+  /** What the timeline should be asked for: the learner that answers the main card and the utility it
+   * shows (the selected learner and its own utility until the first answer). */
+  function timelineWanted(s) {
+    const answer = s.dist && s.dist.agent === s.agentInfo?.id ? s.dist : null;
+    return { learner: answer?.learner ?? s.learner ?? 0, utility: answer?.utility_spec ?? null };
+  }
+
+  function sameTimelineAsk(a, b) {
+    return a.learner === b.learner && a.utility === b.utility;
   }
 
   function setTimelineIndex(index) {
