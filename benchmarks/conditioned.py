@@ -54,13 +54,28 @@ DST_FAMILY = ["dst-debt:debt=14.35,deadline=17.5", "dst-debt:debt=9.675,deadline
 FT_FAMILIES = {name: [f"{name}:w={w:g},{1 - w:g}" for w in (0.1, 0.3, 0.5, 0.7, 0.9)] for name in ("weighted", "ggi")}
 
 
-def setups(envs: list[str], steps: int, ft_steps: int) -> list[dict]:
+#: the treasure axis's atoms with ``--dst-atoms treasures``: no treasure and the default map's ten
+DST_TREASURE_ATOMS = [0.0, 0.7, 8.2, 11.5, 14.0, 15.1, 16.1, 19.6, 20.3, 22.4, 23.7]
+
+
+def dst_support(kind: str) -> dict | None:
+    """The DST support both agents train on: the task's own (``even``: unit atoms over [0, 24]) or one atom
+    per treasure (``treasures``), so that a debt between two unit atoms (19.3 against treasure 19.6) is
+    resolved exactly."""
+    if kind == "even":
+        return None
+    return {"v_min": [None, -50.0], "v_max": [None, 0.0], "n_atoms": [None, 51], "values": [DST_TREASURE_ATOMS, None]}
+
+
+def setups(envs: list[str], steps: int, ft_steps: int, dst_atoms: str = "even") -> list[dict]:
     """What is trained: per environment and family, the conditioned agent and its family of five."""
     out = []
     if "dst" in envs:
         from mocdqn.experiments.paper import DST_FAMILY_CONFIG
 
-        base = dict(env="deep-sea-treasure", task={}, config=dict(DST_FAMILY_CONFIG), steps=steps, label="dst")
+        label = "dst" if dst_atoms == "even" else f"dst-{dst_atoms}"
+        base = dict(env="deep-sea-treasure", task={}, config=dict(DST_FAMILY_CONFIG), steps=steps, label=label,
+                    support=dst_support(dst_atoms))
         out.append({**base, "kind": "conditioned", "condition": DST_RANGE, "utilities": []})
         out.append({**base, "kind": "family", "condition": None, "utilities": DST_FAMILY})
     if "fruit-tree" in envs:
@@ -88,8 +103,9 @@ def train_one(job: dict) -> dict:
     done = (out / "config.json").is_file() and mocdqn.load(out).steps >= job["steps"]
     if not done:
         t0 = time.perf_counter()
+        support = mocdqn.Support(**job["support"]) if job.get("support") else None
         train_run(task, job["utilities"], steps=job["steps"], seed=job["seed"], config=config, out=out,
-                  conditioning=job["condition"], resumable=True, resume=True,
+                  support=support, conditioning=job["condition"], resumable=True, resume=True,
                   should_stop=lambda: time.time() > job["deadline"])
         spent += time.perf_counter() - t0
         record.write_text(json.dumps({"seconds": spent}))
@@ -99,7 +115,7 @@ def train_one(job: dict) -> dict:
 
 # --------------------------------------------------------------------------------- evaluation
 def held_out(label: str, grid_step: float) -> list[str]:
-    if label == "dst":
+    if label.startswith("dst"):
         debts = np.round(np.arange(5.0, 23.5 + 1e-9, grid_step), 6)
         deadlines = np.round(np.arange(10.0, 25.0 + 1e-9, grid_step), 6)
         return [f"dst-debt:debt={d:g},deadline={t:g}" for d in debts for t in deadlines]
@@ -227,11 +243,12 @@ def evaluate(result: dict, grid_step: float, cache_dir: Path) -> dict:
     out = Path(result["out"])
     agent = mocdqn.load(out)
     specs = held_out(result["label"], grid_step)
-    known = optima(agent.task, specs, cache_dir / f"optima-{result['label']}-{grid_step:g}.json")
+    cache_label = "dst" if result["label"].startswith("dst") else result["label"]   # the same task's optima
+    known = optima(agent.task, specs, cache_dir / f"optima-{cache_label}-{grid_step:g}.json")
     opt = np.array([known[s]["value"] for s in specs])
     got, final = greedy_values(agent, specs, returns=True)
     regret = opt - got
-    if result["label"] == "dst":
+    if result["label"].startswith("dst"):
         above = opt > -100.0 + 1e-9            # the optimum beats the penalty (a treasure worth the debt is reachable)
         attained = np.abs(regret) <= 1e-6 * np.maximum(1.0, np.abs(opt))
         share = float(attained[above].mean())
@@ -259,8 +276,8 @@ def dst_maps(rows: list[dict], grid_step: float, path: Path) -> None:
 
     debts = np.round(np.arange(5.0, 23.5 + 1e-9, grid_step), 6)
     deadlines = np.round(np.arange(10.0, 25.0 + 1e-9, grid_step), 6)
-    shown = [next(r for r in rows if r["label"] == "dst" and r["agent"] == kind) for kind in ("conditioned", "family")
-             if any(r["label"] == "dst" and r["agent"] == kind for r in rows)]
+    shown = [next(r for r in rows if r["label"].startswith("dst") and r["agent"] == kind) for kind in ("conditioned", "family")
+             if any(r["label"].startswith("dst") and r["agent"] == kind for r in rows)]
     fig, axes = plt.subplots(1, len(shown), figsize=(6.2 * len(shown), 5.2), squeeze=False, constrained_layout=True)
     for ax, r in zip(axes[0], shown):
         reached = np.asarray(r["reached"]).reshape(len(debts), len(deadlines))
@@ -293,6 +310,9 @@ def main() -> None:
     p.add_argument("--grid-step", type=float, default=0.25, help="the DST held-out grid's spacing")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="hyper-parameter overrides")
     p.add_argument("--figure", default=None, help="write the DST debt x deadline maps (PNG) here")
+    p.add_argument("--kinds", default="conditioned,family", help="which agents to train and score")
+    p.add_argument("--dst-atoms", default="even", choices=["even", "treasures"],
+                   help="DST's treasure axis: unit atoms over [0, 24] (the task's default) or one atom per treasure")
     args = p.parse_args()
     envs = [e.strip() for e in args.env.split(",") if e.strip()]
     unknown = set(envs) - {"dst", "fruit-tree"}
@@ -301,7 +321,10 @@ def main() -> None:
     out = Path(args.out)
     deadline = time.time() + args.budget if args.budget else float("inf")
     jobs = []
-    for setup in setups(envs, args.steps, args.ft_steps):
+    kinds = {k.strip() for k in args.kinds.split(",") if k.strip()}
+    if not kinds or kinds - {"conditioned", "family"}:
+        sys.exit(f"--kinds: got {args.kinds!r}; allowed: conditioned, family (comma-separated)")
+    for setup in [s for s in setups(envs, args.steps, args.ft_steps, args.dst_atoms) if s["kind"] in kinds]:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             jobs.append({**setup, "seed": seed, "overrides": parse_overrides(args.set), "deadline": deadline,
                          "out": str(out / setup["label"] / f"{setup['kind']}-seed{seed}")})
@@ -327,7 +350,7 @@ def main() -> None:
                 print(f"{label} {kind}: optimal share median {statistics.median(shares):.3f} "
                       f"(min {min(shares):.3f}), >= 0.97 for {hit} of {len(mine)} seeds")
     (out / "results.json").write_text(json.dumps(rows))
-    if args.figure and any(r["label"] == "dst" for r in rows):
+    if args.figure and any(r["label"].startswith("dst") for r in rows):
         dst_maps(rows, args.grid_step, Path(args.figure))
         print(f"maps: {args.figure}")
 

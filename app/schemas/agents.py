@@ -40,6 +40,9 @@ class SupportInfo(BaseModel):
     v_min: list[float]
     v_max: list[float]
     n_atoms: list[int]
+    values: list[list[float] | None] | None = Field(
+        None, description="per objective, its atoms' values where they are given (not evenly spaced), else null; "
+                          "absent when every axis is evenly spaced")
 
 
 class AgentInfo(BaseModel):

@@ -24,6 +24,9 @@ class RunRequest(Strict):
     n_atoms: list[int] | None = Field(None, description="atoms per objective (default per environment)")
     v_min: list[Finite] | None = None
     v_max: list[Finite] | None = None
+    values: list[list[Finite] | None] | None = Field(
+        None, description="per objective, its atoms at these values (strictly increasing) or null for evenly spaced "
+                          "ones, e.g. [[0, 0.7, 8.2, 11.5, 14, 15.1, 16.1, 19.6, 20.3, 22.4, 23.7], null] on Deep-Sea-Treasure")
 
 
 class LearnerEval(BaseModel):

@@ -157,7 +157,12 @@ def build_spec(req: dict, max_steps: int) -> dict:
         except algorithms.AlgorithmError as e:
             raise from_library(e) from None
     base = task.default_support()
-    n_atoms = req.get("n_atoms") or base["n_atoms"]
+    values = req.get("values")
+    if values is not None and len(values) != d:
+        raise Invalid("values", f"values: needs {d} entries (one per objective, a list of atoms or null), got {len(values)}")
+    n_atoms = list(req.get("n_atoms") or base["n_atoms"])
+    if values is not None and len(n_atoms) == d:     # an axis given by its atoms has as many as it lists
+        n_atoms = [len(v) if v is not None else n for v, n in zip(values, n_atoms)]
     if len(n_atoms) != d:
         raise Invalid("n_atoms", f"n_atoms: needs {d} values (one per objective), got {len(n_atoms)}")
     if any(n < 2 for n in n_atoms):
@@ -171,8 +176,13 @@ def build_spec(req: dict, max_steps: int) -> dict:
                                        f"{total * len(utilities):,} network outputs per action; allowed at most "
                                        f"{MAX_ATOMS:,} (fewer atoms or learners)")
     support = {"v_min": req.get("v_min") or base["v_min"], "v_max": req.get("v_max") or base["v_max"], "n_atoms": n_atoms}
+    if values is not None:
+        # bounds of an axis given by its atoms are its first and last (the request's or the default's give way)
+        for key, pick in (("v_min", 0), ("v_max", -1)):
+            support[key] = [v[pick] if v is not None else x for v, x in zip(values, support[key])]
+        support["values"] = values
     try:
-        mocdqn.Support(**support, n_objectives=d)
+        support = mocdqn.Support(**support, n_objectives=d).to_json()
     except mocdqn.SupportError as e:
         raise from_library(e) from None
     config = {}

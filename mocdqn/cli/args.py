@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..core import Support
+from ..core.support import SupportError
 from ..envs import environment, environment_names, make_task
 from ..learn.config import Config, default_config
 from ..learn.hyperparameters import allowed, python_type
@@ -106,7 +107,39 @@ def support_from_args(args, task):
     v_min = floats("v-min", args.v_min) or base["v_min"]
     v_max = floats("v-max", args.v_max) or base["v_max"]
     n_atoms = ints("n-atoms", args.n_atoms) or base["n_atoms"]
-    return Support(v_min=v_min, v_max=v_max, n_atoms=n_atoms, n_objectives=d)
+    values = atom_values(getattr(args, "atoms", None) or [], task.objective_names)
+    if values is not None:
+        # an axis given by its atoms takes its bounds and count from them
+        v_min, v_max, n_atoms = ([None if values[j] else x for j, x in enumerate(_per_objective(v, d))]
+                                 for v in (v_min, v_max, n_atoms))
+    try:
+        return Support(v_min=v_min, v_max=v_max, n_atoms=n_atoms, n_objectives=d, values=values)
+    except SupportError as e:
+        raise CLIError(str(e)) from None
+
+
+def _per_objective(v, d: int) -> list:
+    return list(v) * d if len(v) == 1 else list(v)
+
+
+def atom_values(items: list[str], objective_names) -> list[list[float] | None] | None:
+    """``--atoms NAME=v,v,...`` (repeatable; NAME an objective's name or index) -> ``Support(values=...)``."""
+    if not items:
+        return None
+    names = list(objective_names)
+    out: list[list[float] | None] = [None] * len(names)
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not text.strip():
+            raise CLIError(f"atoms: expected OBJECTIVE=v,v,... (objective by name or index: {', '.join(names)}), got {item!r}")
+        j = int(key) if key.isdigit() else (names.index(key) if key in names else None)
+        if j is None or not 0 <= j < len(names):
+            raise CLIError(f"atoms: unknown objective {key!r}; allowed: {', '.join(names)} or 0..{len(names) - 1}")
+        if out[j] is not None:
+            raise CLIError(f"atoms: objective {names[j]!r} given twice")
+        out[j] = floats("atoms", text)
+    return out
 
 
 def print_json(obj) -> None:

@@ -41,6 +41,10 @@ def add_parser(sub) -> None:
     tr.add_argument("--v-min", help="support lower bounds, one per objective (default per environment)")
     tr.add_argument("--v-max", help="support upper bounds")
     tr.add_argument("--n-atoms", help="atoms per objective (>= 2)")
+    tr.add_argument("--atoms", action="append", default=[], metavar="OBJECTIVE=V,V,...",
+                    help="an objective's atoms at these values (strictly increasing; repeatable, one objective each; "
+                         "by name or index) instead of evenly spaced, e.g. the returns a task can pay: "
+                         "treasure=0,0.7,8.2,11.5,14,15.1,16.1,19.6,20.3,22.4,23.7 on Deep-Sea-Treasure")
     tr.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs (needs the extra)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.add_argument("--resume", action="store_true",

@@ -17,6 +17,10 @@ time. Each step is a batched matrix product, ``O(B K n_j)`` instead of the
 on an atom gives weights (1, 0) and a clipped target lands on the edge atom, so mass is
 conserved (each column of ``W_j`` sums to one) without the floor == ceil fix-ups of
 public C51 code.
+
+On an axis whose atoms are given (``Support.values``, not evenly spaced) the kernel is the same
+linear split between the two atoms around ``x``, ``z_l <= x < z_{l+1}``, with the local spacing
+``z_{l+1} - z_l`` in place of ``Delta z_j``: a point on an atom still keeps all its mass there.
 """
 from __future__ import annotations
 
@@ -29,8 +33,17 @@ from .support import Support
 
 
 @functools.lru_cache(maxsize=64)
-def _axis_atoms(lo: float, hi: float, n: int, device) -> torch.Tensor:
+def _axis_atoms(lo: float, hi: float, n: int, device, values: tuple[float, ...] | None = None) -> torch.Tensor:
+    if values is not None:
+        return torch.tensor(values, dtype=torch.float64, device=device)
     return torch.linspace(lo, hi, n, dtype=torch.float64, device=device)
+
+
+def _given_positions(x: np.ndarray, atoms: np.ndarray) -> np.ndarray:
+    """Fractional atom index of each (clipped) ``x`` on an axis of given atoms: ``l + (x - z_l) / (z_{l+1} - z_l)``
+    with ``z_l <= x < z_{l+1}`` (the last interval closed), float64."""
+    lower = np.clip(np.searchsorted(atoms, x, side="right") - 1, 0, len(atoms) - 2)
+    return lower + (x - atoms[lower]) / (atoms[lower + 1] - atoms[lower])
 
 
 def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Support, j: int) -> torch.Tensor:
@@ -43,8 +56,14 @@ def axis_kernel(rewards_j: torch.Tensor, discounts_j: torch.Tensor, support: Sup
         ``W [B, n_j (target atom), n_j (source atom)]``; every column sums to 1.
     """
     dtype, device = rewards_j.dtype, rewards_j.device
-    z = _axis_atoms(support.v_min[j], support.v_max[j], support.n_atoms[j], device)
+    z = _axis_atoms(support.v_min[j], support.v_max[j], support.n_atoms[j], device, support.values[j])
     tz = (rewards_j.double()[:, None] + discounts_j.double()[:, None] * z[None, :]).clamp(support.v_min[j], support.v_max[j])
+    if support.values[j] is not None:
+        # the hat kernel in atom-index units: 1 - |position - i|, the position from the local spacing
+        b = torch.from_numpy(_given_positions(tz.cpu().numpy(), z.cpu().numpy())).to(device)
+        idx = torch.arange(support.n_atoms[j], dtype=torch.float64, device=device)
+        w = (1.0 - (b[:, None, :] - idx[None, :, None]).abs()).clamp_(0.0, 1.0)
+        return w.to(dtype)
     # float64 for the kernel so that targets on atoms split as exactly (1, 0)
     w = (1.0 - (tz[:, None, :] - z[None, :, None]).abs() / support.delta[j]).clamp_(0.0, 1.0)
     return w.to(dtype)
@@ -58,7 +77,7 @@ def _grid(support: Support) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     n_max = max(support.n_atoms)
     z = np.zeros((support.n_objectives, n_max), dtype=np.float64)
     for j, (lo, hi, n) in enumerate(zip(support.v_min, support.v_max, support.n_atoms)):
-        z[j, :n] = _axis_atoms(lo, hi, n, None).numpy()
+        z[j, :n] = _axis_atoms(lo, hi, n, None, support.values[j]).numpy()
     col = lambda v: np.asarray(v, dtype=np.float64)[:, None]  # noqa: E731
     return z, col(support.v_min), col(support.v_max), col(support.delta), np.asarray(support.n_atoms)[:, None] - 1
 
@@ -79,7 +98,12 @@ def axis_kernels(rewards: torch.Tensor, discounts: torch.Tensor, support: Suppor
     g = discounts.detach().cpu().double().numpy()[:, :, None]
     B, d = r.shape[:2]
     n_max = z.shape[1]
-    b = (np.minimum(np.maximum(r + g * z[None], lo[None]), hi[None]) - lo[None]) / dz[None]     # [B, d, n_src]
+    x = np.minimum(np.maximum(r + g * z[None], lo[None]), hi[None])
+    b = (x - lo[None]) / dz[None]                                                            # [B, d, n_src]
+    for j, atoms in enumerate(support.values):
+        if atoms is not None:       # given atoms: the position from the interval around each target
+            n_j = support.n_atoms[j]
+            b[:, j, :n_j] = _given_positions(x[:, j, :n_j], z[j, :n_j])
     lower = np.minimum(np.floor(b).clip(min=0).astype(np.int64), last[None])
     upper = np.minimum(lower + 1, last[None])
     frac = (b - lower).clip(0.0, 1.0)
@@ -175,6 +199,9 @@ def project_scatter(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch
     dz = torch.tensor(support.delta, dtype=dtype)
     tz = (rewards.to(dtype)[:, None, :] + discounts.to(dtype)[:, None, :] * atoms[None]).clamp(lo, hi)  # [B, K, d]
     b = (tz - lo) / dz
+    for j, values in enumerate(support.values):
+        if values is not None:      # given atoms: the fractional index from the interval around each target
+            b[..., j] = torch.from_numpy(_given_positions(tz[..., j].double().numpy(), np.asarray(values))).to(dtype)
     lower, upper = b.floor().long(), b.ceil().long()
     w_upper = b - lower.to(dtype)
     w_lower = torch.where(lower == upper, torch.ones_like(b), upper.to(dtype) - b)

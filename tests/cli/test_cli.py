@@ -38,6 +38,10 @@ def run_main(capsys, *argv):
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--n-atoms", "1,12"], "n_atoms"),
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--v-min", "5,0", "--v-max", "5,11"], "v_min"),
         (["train", "toy", "--utility", "product", "--steps", "0", "--out", "X"], "steps"),
+        (["train", "dst", "--utility", "product", "--steps", "10", "--out", "X", "--atoms", "gold=0,1"], "atoms"),
+        (["train", "dst", "--utility", "product", "--steps", "10", "--out", "X", "--atoms", "treasure"], "atoms"),
+        (["train", "dst", "--utility", "product", "--steps", "10", "--out", "X", "--atoms", "0=3,1"], "strictly increasing"),
+        (["train", "dst", "--utility", "product", "--steps", "10", "--out", "X", "--atoms", "0=1,2", "--atoms", "treasure=1,3"], "twice"),
         (["train", "toy", "--utility", "product", "--steps", "-5", "--out", "X"], "steps"),
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--tau", "2"], "tau"),
         (["train", "toy", "--utility", "product", "--steps", "10", "--out", "X", "--utility", "max", "--algo", "mo-cdqn"], "utility"),
@@ -269,3 +273,14 @@ def test_train_help_shows_every_hyper_parameters_default(capsys):
         following = options[at:options.find(" --", start)]
         assert "Default: " in following, flag
     assert "Default: 0.0005 (deep-sea-treasure 0.001, toy 0.001)" in out.replace("- ", "-")
+
+
+def test_train_on_given_atoms_keeps_each_treasure_on_an_atom(capsys, tmp_path):
+    out_dir = tmp_path / "dst"
+    treasures = "0,0.7,8.2,11.5,14,15.1,16.1,19.6,20.3,22.4,23.7"
+    code, out, _ = run_main(capsys, "train", "dst", "--utility", "dst-debt:debt=19.3,deadline=25", "--steps", "200",
+                            "--out", str(out_dir), "--no-progress", "--atoms", f"treasure={treasures}")
+    assert code == 0, out
+    agent = mocdqn.load(out_dir)
+    assert agent.support.axis(0).tolist() == [float(x) for x in treasures.split(",")]
+    assert agent.support.n_atoms == (11, 51) and agent.support.values[1] is None

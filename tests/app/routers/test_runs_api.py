@@ -56,6 +56,8 @@ def wait(client, run_id, until, timeout=90.0):
     ({**TOY, "algo": "mo-cdqn", "utility": None, "utilities": ["product", "min"]}, "algo", "distributed"),
     ({**TOY, "algo": "ppo"}, "algo", ""),
     ({**TOY, "v_min": [5, 5], "v_max": [0, 0]}, "v_min", ""),
+    ({**TOY, "values": [[0, 1, 1], None]}, "values", "strictly increasing"),
+    ({**TOY, "values": [[0, 5]]}, "values", "needs 2 entries"),
     ({**TOY, "lr": 3}, "lr", "unknown field"),
 ])
 def test_bad_run_requests(runs_client, client_error, body, field, words):
@@ -160,3 +162,18 @@ def test_unknown_run(runs_client, client_error):
 ])
 def test_refusals_of_the_learners_name_their_field_once(runs_client, client_error, body, detail):
     assert client_error(runs_client.post("/api/runs", json=body), "utilities", 422)["detail"] == detail
+
+
+def test_a_run_on_given_atoms_keeps_them_in_its_agent(runs_client):
+    # the toy's first objective on atoms at 0, 2, 5, 11 (not evenly spaced), its second on the default grid
+    body = {**TOY, "values": [[0, 2, 5, 11], None]}
+    info = runs_client.post("/api/runs", json=body).json()
+    final = wait(runs_client, info["id"], lambda i: i["status"] not in ("queued", "running"))
+    assert final["status"] == "finished", final
+    agents = {a["id"]: a for a in runs_client.get("/api/agents").json()}
+    support = agents[final["agent_id"]]["support"]
+    assert support["values"][0] == [0, 2, 5, 11] and support["values"][1] is None
+    assert support["n_atoms"][0] == 4 and support["v_max"][0] == 11
+    dist = runs_client.post(f"/api/agents/{final['agent_id']}/distribution", json={"state": [0]}).json()
+    assert dist["axes"][0] == [0, 2, 5, 11]
+    assert all(abs(sum(map(sum, a["joint"])) - 1) < 1e-6 for a in dist["actions"])
