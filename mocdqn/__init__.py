@@ -23,7 +23,7 @@ from .envs import Task, TaskError, make_task  # noqa: E402
 from .evaluation import evaluate, exact_greedy_esr, greedy_path, total_variation, true_return_distribution  # noqa: E402
 from .exact.oracle import exact_optimum, fraction_of_optimum  # noqa: E402
 from .io.checkpoint import CheckpointError, Timeline, load, load_timeline, save  # noqa: E402
-from .learn.agent import Agent, ReturnDistribution  # noqa: E402
+from .learn.agent import Agent, ReturnDistribution, UndefinedGreedyAction, greedy_actions  # noqa: E402
 from .learn.config import Config, ConfigError, default_config  # noqa: E402
 from .training import train  # noqa: E402
 from .utilities import Utility, UtilityError, utility  # noqa: E402
@@ -32,4 +32,4 @@ from .version import __version__  # noqa: F401 - the public version
 __all__ = ["Agent", "CheckpointError", "Timeline", "load_timeline", "Config", "ConfigError", "ReturnDistribution",
            "Support", "SupportError", "Task", "TaskError", "Utility", "UtilityError", "default_config", "evaluate",
            "exact_greedy_esr", "exact_optimum", "fraction_of_optimum", "greedy_path", "load", "make_task", "project", "save",
-           "total_variation", "train", "true_return_distribution", "utility"]
+           "total_variation", "train", "true_return_distribution", "UndefinedGreedyAction", "greedy_actions", "utility"]

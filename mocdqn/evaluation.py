@@ -13,7 +13,7 @@ import torch
 
 from .exact.oracle import exact_optimum, fraction_of_optimum
 from .exact.walks import Decide, DecideBatch, PathStep, future_distribution, policy_value, total_variation, walk
-from .learn.agent import Agent, softmax_policy
+from .learn.agent import UNDEFINED_ACTION, Agent, UndefinedGreedyAction, greedy_actions, softmax_policy
 from .utilities import utility as make_utility
 
 
@@ -98,7 +98,8 @@ class TrainResult:
 
 def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: int, utility=None) -> np.ndarray:
     """Discounted episode returns ``[episodes, d]`` of one learner's policy on a fresh environment (a
-    conditioned agent's: the policy conditioned on ``utility``)."""
+    conditioned agent's: the policy conditioned on ``utility``). The greedy policy raises
+    `UndefinedGreedyAction` where no legal action has a finite expected utility (`greedy_actions`)."""
     us = None if utility is None else [utility]
     env = agent.task.make_env()
     rng = np.random.default_rng(seed)
@@ -115,7 +116,10 @@ def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: 
             else:
                 q = agent.scores(np.asarray(obs)[None], acc[None], np.array([t]), utilities=us, learner=learner)[0]
             if greedy:
-                a = int(torch.argmax(q))
+                a = int(greedy_actions(q))
+                if a == UNDEFINED_ACTION:
+                    raise UndefinedGreedyAction(f"utility: no legal action has a finite expected utility at t = {t} of "
+                                                f"episode {ep}; the greedy policy is undefined there")
             else:
                 pi = softmax_policy(q, agent.config.temperature, 0.0).double().numpy()
                 a = int(rng.choice(len(pi), p=pi / pi.sum()))
@@ -172,13 +176,21 @@ def learner_evaluations(episodes: int, seed: int) -> Callable[[Agent], list[Eval
 def decider(agent: Agent, utility=None, learner: int = 0) -> DecideBatch:
     """``decide_batch(states, accrued [B, d], t [B]) -> actions``: learner ``learner``'s ESR-greedy actions
     scored by ``utility`` (default: its own), exactly as :meth:`Agent.return_distribution` picks them
-    (same float32 network and translated atoms, the first best legal action)."""
+    (same float32 network and translated atoms, the first best legal action of finite E[u]: `greedy_actions`).
+    Raises `UndefinedGreedyAction`, naming the state, where no legal action has a finite E[u]: a walk of the
+    greedy policy does not go on with an arbitrary action."""
     task = agent.task
     us = [agent.utilities[learner] if utility is None else utility]
 
     def decide_batch(states, accrued, t):
         obs = np.stack([np.asarray(task.observation(s)) for s in states])
-        return torch.argmax(agent.scores(obs, accrued, np.asarray(t), utilities=us, learner=learner), dim=1).tolist()
+        actions = greedy_actions(agent.scores(obs, accrued, np.asarray(t), utilities=us, learner=learner)).tolist()
+        if UNDEFINED_ACTION in actions:
+            k = actions.index(UNDEFINED_ACTION)
+            raise UndefinedGreedyAction(
+                f"utility: {us[0].spec} has no finite expected utility for any legal action at state "
+                f"{task.label(tuple(states[k]))} (t = {int(np.asarray(t)[k])}): the greedy policy is undefined there")
+        return actions
     return decide_batch
 
 

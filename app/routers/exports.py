@@ -17,10 +17,23 @@ from .distribution import distribution_payload
 router = APIRouter(prefix="/api/agents", tags=["exports"])
 
 
-def filename(payload: dict, ext: str) -> str:
-    spec = re.sub(r"[^A-Za-z0-9.=_-]+", "_", payload["utility_spec"]).strip("_")[:80]
-    state = "-".join(str(x) for x in payload["state"])
-    return f"{payload['agent']}_state-{state}_t{payload['t']}_{spec}.{ext}"
+def _number(x: float) -> str:
+    """A number as the page writes it (JavaScript's String(x)): 0 and -1, not 0.0 and -1.0."""
+    x = float(x)
+    return str(int(x)) if x.is_integer() else repr(x)
+
+
+def filename(payload: dict, ext: str, *, n_learners: int, panel: str = "distribution") -> str:
+    """The file name of an export, in the scheme of every export of the page (static/js/download.js
+    `exportName`): agent, learner (where the agent has several), state, t, accrued return, utility spec,
+    panel; say ``dst-deadlines_learner-2_state-0-1_t1_acc-0--1_dst-debt_debt=20,deadline=17.5_distribution.json``."""
+    spec = re.sub(r"[^A-Za-z0-9.=,_-]+", "_", payload["utility_spec"]).strip("_")[:80]
+    parts = [payload["agent"]]
+    if n_learners > 1 and payload.get("learner") is not None:
+        parts.append(f"learner-{payload['learner']}")
+    parts += ["state-" + "-".join(str(x) for x in payload["state"]), f"t{payload['t']}",
+              "acc-" + "-".join(_number(x) for x in payload["accrued"]), spec, panel]
+    return "_".join(re.sub(r"[^A-Za-z0-9.=,_-]+", "-", str(p)) for p in parts if p) + f".{ext}"
 
 
 def to_csv(payload: dict) -> str:
@@ -71,5 +84,5 @@ def export(body: DistributionRequest, entry: AgentDep, service: DistributionsDep
         content, media = to_csv(payload), "text/csv"
     else:
         content, media = json.dumps(payload), "application/json"
-    return Response(content, media_type=media,
-                    headers={"Content-Disposition": f'attachment; filename="{filename(payload, format)}"'})
+    name = filename(payload, format, n_learners=entry.agent.n_learners)
+    return Response(content, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})

@@ -24,12 +24,23 @@ class DistributionRequest(DecisionPoint):
     include_probs: bool = Field(False, description="also return the full joint distribution [K] per action")
 
 
+class UndefinedUtility(BaseModel):
+    """Why an action's expected utility is undefined: u is not finite at atoms its distribution reaches."""
+
+    atoms: int = Field(description="atoms of the support where u(accrued + gamma^t z) is not finite (0: E[u] overflowed)")
+    mass: float = Field(description="this action's probability on those atoms")
+    where: str | None = Field(description="the region of those atoms, e.g. 'r1 (carbs) = 0' or 'r0 (treasure) ≤ 0'")
+    values: list[Literal["nan", "+inf", "-inf"]] = Field(description="what u is there")
+    text: str = Field(description="the sentence the page shows in place of E[u]")
+
+
 class ActionDistribution(BaseModel):
     action: int
     name: str
     legal: bool
     expected_return: list[float]
     expected_utility: float | None      # null when the utility is not finite there (an expr)
+    undefined: UndefinedUtility | None = Field(None, description="why expected_utility is null (a legal action)")
     joint: list[list[float]]
     marginals: list[list[float]]
     probs: list[float] | None = None
@@ -50,7 +61,10 @@ class Rollout(BaseModel):
     utility: float | None = Field(description="u of this rollout's return (the most probable outcome at every step)")
     final_state: list[int] = Field(description="where the rollout ends (after its last step)")
     policy_value: float | None = Field(description="E[u(G)] of the greedy policy from here over every outcome of the exact "
-                                                   "model (equal to `utility` on a deterministic task); null if too many outcomes")
+                                                   "model (equal to `utility` on a deterministic task); null if too many outcomes "
+                                                   "or the greedy policy is undefined on one")
+    undefined: str | None = Field(None, description="the greedy policy has no action at some state of the walk (no legal action "
+                                                    "has a finite E[u] there): steps is then empty, return the accrued")
 
 
 class Trajectory(BaseModel):
@@ -117,7 +131,9 @@ class DistributionResponse(BaseModel):
     pair: list[int]
     axes: list[list[float]]
     actions: list[ActionDistribution]
-    greedy_action: int
+    greedy_action: int | None = Field(description="the legal action of highest finite E[u] (first of ties); null when no "
+                                                  "legal action has a finite E[u] (see greedy_undefined)")
+    greedy_undefined: str | None = Field(description="why there is no greedy action, rollout or verdict to show, or null")
     rollout: Rollout
     optimum: OptimumInfo
     attains: bool | None = Field(description="the greedy policy's exact ESR from here (rollout.policy_value) equals the "

@@ -18,10 +18,11 @@ class PolicyState(BaseModel):
     state: list[int]
     accrued: list[float] = Field(description="the listing's accrued return for the state (GET /states)")
     t: int
-    greedy_action: int
+    greedy_action: int | None = Field(description="null: no legal action has a finite learned E[u] here")
     optimal_actions: list[int] = Field(description="every action whose exact ESR is the best, to a relative 1e-6")
     action_values: list[float | None] = Field(description="exact ESR of each action, then acting optimally (illegal: null)")
-    regret: float = Field(description="best action value minus the greedy action's (0 when it is optimal)")
+    regret: float | None = Field(description="best action value minus the greedy action's (0 when it is optimal; "
+                                             "null without a greedy action)")
     optimal: bool
     critic_tv: float | None = Field(description="total variation between the greedy action's learned distribution and the "
                                                 "exact one it estimates (the action, then the learner's own greedy policy)")

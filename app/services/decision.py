@@ -27,7 +27,7 @@ from mocdqn.exact.walks import (
     total_variation,
     walk,
 )
-from mocdqn.learn.agent import translated_atoms
+from mocdqn.learn.agent import UNDEFINED_ACTION, UndefinedGreedyAction, greedy_actions, translated_atoms
 from mocdqn.utilities import UtilityError
 
 from ..errors import from_library
@@ -144,11 +144,20 @@ def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, 
     most probable successors), with its utility and the greedy policy's exact value from there."""
     decisions = LRU(4096) if decisions is None else decisions   # the policy's value below asks again
     how = decide(entry, utility, learner, decisions)
-    out = walk(entry.agent.task, how, q.state, q.accrued, q.t).to_json()
+    try:
+        out = walk(entry.agent.task, how, q.state, q.accrued, q.t).to_json()
+    except UndefinedGreedyAction as e:
+        # no rollout to claim as the greedy one: it has no action somewhere on its way
+        return {"steps": [], "return": q.accrued.tolist(), "utility": None, "final_state": list(q.state),
+                "policy_value": None, "undefined": str(e).removeprefix("utility: ")}
     out["utility"] = _finite(utility(torch.as_tensor(out["return"], dtype=torch.float64)))
-    out["policy_value"] = greedy_policy_value(entry, q, utility, learner, decisions)
+    undefined = None
+    try:
+        out["policy_value"] = greedy_policy_value(entry, q, utility, learner, decisions)
+    except UndefinedGreedyAction as e:   # on an outcome the drawn path does not take
+        out["policy_value"], undefined = None, str(e).removeprefix("utility: ")
     return {"steps": out["steps"], "return": out["return"], "utility": out["utility"], "final_state": out["final_state"],
-            "policy_value": out["policy_value"]}
+            "policy_value": out["policy_value"], "undefined": undefined}
 
 
 def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU) -> float | None:
@@ -232,6 +241,87 @@ def utility_map(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, pair: tuple[
     with np.errstate(invalid="ignore", divide="ignore"):
         cond = np.where(mass > CONDITIONAL_MIN_MASS, weighted / mass, np.nan)
     return {"kind": "conditional", "grid": None, "per_action": [clean(g) for g in cond]}
+
+
+def _values_text(name: str, values: np.ndarray, hit: np.ndarray) -> str:
+    """``hit`` (some of the sorted ``values`` an objective takes on the support) in words."""
+    lo, hi = float(hit.min()), float(hit.max())
+    if hit.size == 1:
+        return f"{name} = {lo:g}"
+    if hit.size == np.count_nonzero(values <= hi):
+        return f"{name} ≤ {hi:g}"
+    if hit.size == np.count_nonzero(values >= lo):
+        return f"{name} ≥ {lo:g}"
+    return f"{name} in [{lo:g}, {hi:g}]"
+
+
+def undefined_region(returns: np.ndarray, bad: np.ndarray, task: mocdqn.Task) -> str:
+    """Where on the support the utility is not finite, in words. Exactly, when the bad atoms are whole
+    slices of objectives (a division by r1, the log of r0 - c): ``r1 (time) = 0``, ``r0 (x) ≤ 3``,
+    ``r0 (x) = 0 or r1 (y) = 0``; otherwise the box around them, per objective whose values they do not
+    all cover, joined by "and" ("everywhere" when they cover the support). ``returns [K, d]``, ``bad [K]``."""
+    grid = np.round(returns, 9)
+    names = [f"r{k}" if name == f"r{k}" else f"r{k} ({name})" for k, name in enumerate(task.objective_names)]
+    slices, covered = [], np.zeros_like(bad)
+    for k in range(grid.shape[1]):
+        values = np.unique(grid[:, k])
+        full = np.array([v for v in values if bad[grid[:, k] == v].all()])
+        if 0 < full.size < values.size:
+            slices.append(_values_text(names[k], values, full))
+            covered |= np.isin(grid[:, k], full)
+    if slices and np.array_equal(covered, bad):
+        return " or ".join(slices)
+    box = []
+    for k in range(grid.shape[1]):
+        values, hit = np.unique(grid[:, k]), np.unique(grid[bad, k])
+        if hit.size < values.size:
+            box.append(_values_text(names[k], values, hit))
+    return "within " + " and ".join(box) if box else "everywhere"
+
+
+def undefined_utility(dist: mocdqn.ReturnDistribution, task: mocdqn.Task) -> list[dict | None]:
+    """Per action, why its expected utility is undefined (None where it is finite, or the action illegal).
+
+    E[u] = sum_k p_k u(G_acc + gamma^t z_k) is not finite when u is not finite (NaN or +-inf: a division
+    by zero, the log of a non-positive return) at an atom the action's distribution reaches, even with
+    little mass there: ``{"atoms": atoms where u is not finite, "mass": the action's probability on them,
+    "where": the region (`undefined_region`), "values": which of "nan", "+inf", "-inf" occur, "text": the
+    sentence the page shows}``. With every atom finite, the sum itself overflowed (atoms 0)."""
+    if np.isfinite(dist.expected_utility[dist.legal]).all():
+        return [None] * dist.probs.shape[0]   # the common case: nothing to explain, no utility pass
+    support = dist.support
+    gamma = torch.as_tensor(np.asarray(task.gamma, dtype=np.float64)).reshape(-1).expand(support.n_objectives)
+    returns_t = translated_atoms(torch.as_tensor(dist.atoms, dtype=torch.float64),
+                                 torch.as_tensor(dist.accrued, dtype=torch.float64)[None], torch.tensor([dist.t]), gamma)[0]
+    u = dist.utility(returns_t).numpy().astype(np.float64)                            # [K]
+    returns = returns_t.numpy()
+    bad = ~np.isfinite(u)
+    kinds = [name for name, hit in (("nan", np.isnan(u)), ("+inf", u == np.inf), ("-inf", u == -np.inf)) if hit.any()]
+    where = undefined_region(returns, bad, task) if bad.any() else None
+    out = []
+    for a in range(dist.probs.shape[0]):
+        if not dist.legal[a] or np.isfinite(dist.expected_utility[a]):
+            out.append(None)
+            continue
+        n = int(bad.sum())
+        mass = float(dist.probs[a].astype(np.float64) @ bad)
+        if n:
+            text = (f"u is not finite ({', '.join(kinds)}) where {where}: {n} atom{'s' if n != 1 else ''} holding "
+                    f"p = {mass:.3g} of this action's distribution")
+        else:
+            text = "u is finite at every atom but E[u] overflows"
+        out.append({"atoms": n, "mass": float(f"{mass:.4g}"), "where": where, "values": kinds, "text": text})
+    return out
+
+
+def greedy_undefined(dist: mocdqn.ReturnDistribution, terminal: bool, roll: dict) -> str | None:
+    """Why there is no greedy action or greedy policy to show (None when there is): no legal action has a
+    finite E[u] here, or the greedy policy has none at a later state of the rollout or its outcomes."""
+    if terminal:
+        return None
+    if dist.greedy_action is None:
+        return f"no legal action has a finite expected utility under {dist.utility.spec} here"
+    return roll.get("undefined")
 
 
 def threshold_odds(dist: mocdqn.ReturnDistribution, task: mocdqn.Task, truth: dict | None) -> list[dict]:
@@ -326,7 +416,10 @@ class DistributionService:
             starts = [(tuple(r["state"]), r["accrued"], r["t"]) for r in self.states(entry)["states"]
                       if not r["terminal"]] + [(q.state, q.accrued, q.t)]
             with entry.lock:
-                prefetch_decisions(entry, u, idx, starts, self.decisions)
+                try:
+                    prefetch_decisions(entry, u, idx, starts, self.decisions)
+                except UndefinedGreedyAction:
+                    pass   # some walk has no greedy action: each rollout finds out for itself below
             # and solve the oracle from the start: its memo then holds every (state, accrued, t) that
             # the listing reaches from the start, so later first visits only trace an optimum
             self.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
@@ -353,11 +446,13 @@ class DistributionService:
         # probabilities to 1e-10: far below what a float32 network resolves, and half the JSON
         joints = np.round(joints, PROB_DECIMALS)
         marginals = [np.round(m, PROB_DECIMALS) for m in marginals]
+        undefined = undefined_utility(dist, task)
         actions = []
         for a in range(dist.probs.shape[0]):
             row = {"action": a, "name": task.action_names[a], "legal": bool(dist.legal[a]),
                    "expected_return": dist.expected_return[a].tolist(),
                    "expected_utility": _finite(dist.expected_utility[a]),
+                   "undefined": undefined[a],
                    "joint": joints[a].tolist(), "marginals": [m[a].tolist() for m in marginals]}
             if q.include_probs:
                 row["probs"] = np.round(dist.probs[a], PROB_DECIMALS).tolist()
@@ -372,7 +467,10 @@ class DistributionService:
             opt = uncached_optimum(mocdqn.make_task(**task.to_json()), u, q.state, q.accrued, q.t)
         optimum = optimum_json(opt, q, u, task)
         with entry.lock, torch.inference_mode():
-            truth = None if terminal else true_distributions(entry, q, dist, self.decisions if cached else LRU(4096))
+            try:
+                truth = None if terminal else true_distributions(entry, q, dist, self.decisions if cached else LRU(4096))
+            except UndefinedGreedyAction:   # the answering learner's own utility is undefined after some action
+                truth = None
         return {
             "agent": entry.id, "learner": idx, "learner_utility": dist.learner_utility.to_json(),
             "utility": u.to_json(), "utility_spec": u.spec, "answered_by": dist.answered_by,
@@ -380,7 +478,8 @@ class DistributionService:
             "objective_names": list(task.objective_names), "action_names": list(task.action_names),
             "support": support.to_json(), "pair": [i, j],
             "axes": [support.axis(i).tolist(), support.axis(j).tolist() if i != j else [0.0]],
-            "actions": actions, "greedy_action": int(dist.greedy_action), "rollout": roll,
+            "actions": actions, "greedy_action": dist.greedy_action, "rollout": roll,
+            "greedy_undefined": greedy_undefined(dist, terminal, roll),
             "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
             "utility_map": utility_map(dist, task, q.pair), "truth": truth,
             "thresholds": threshold_odds(dist, task, truth),
@@ -425,13 +524,20 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
         scores = agent.scores(obs, acc, ts, utilities=[u], learner=idx)                  # [B, A], illegal -inf
         x = agent.features(obs, acc.astype(np.float32), ts, agent.theta_for(u))
         probs = agent.probs(x, idx).double().numpy()                                      # [B, A, K]
-    greedy = torch.argmax(scores, dim=1).tolist()
-    legal = torch.isfinite(scores).numpy()
+    greedy = greedy_actions(scores).tolist()     # UNDEFINED_ACTION where no legal action has a finite E[u]
+    legal = agent.legal(obs).numpy()
     # the critic's error on each greedy action: its learned distribution against the truth (the action,
-    # then the learner's own greedy policy)
+    # then the learner's own greedy policy); none where the greedy action is undefined
+    defined = [k for k, a in enumerate(greedy) if a != UNDEFINED_ACTION]
     with entry.lock, torch.inference_mode():
-        truths = true_returns(entry, idx, service.decisions, [(r["state"], r["accrued"], r["t"], a) for r, a in zip(rows, greedy)],
-                              own=dist.learner_utility)
+        try:
+            found = true_returns(entry, idx, service.decisions, [(rows[k]["state"], rows[k]["accrued"], rows[k]["t"], greedy[k])
+                                                                 for k in defined], own=dist.learner_utility)
+        except UndefinedGreedyAction:   # the learner's own utility is undefined somewhere after: no truth to compare
+            found = [None] * len(defined)
+    truths = [None] * len(rows)
+    for k, truth in zip(defined, found):
+        truths[k] = truth
     critic = [None if truth is None else round(total_variation(agent.support, p[a], *truth), 6)
               for truth, a, p in zip(truths, greedy, probs)]
     # solve once from the start: the listed states' nodes are then in the oracle's memo
@@ -442,10 +548,13 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
         q = np.where(ok, q, -np.inf)
         best = float(q.max())
         optimal = [b for b in range(len(q)) if ok[b] and attains_optimum(float(q[b]), best)]
-        out.append({"id": r["id"], "state": r["state"], "accrued": r["accrued"], "t": r["t"], "greedy_action": int(a),
-                    "optimal_actions": optimal, "action_values": [_finite(x) for x in q],
-                    "regret": 0.0 if a in optimal else best - float(q[a]), "optimal": a in optimal, "critic_tv": tv})
-    worst = max(out, key=lambda x: x["regret"], default=None)
+        undefined = a == UNDEFINED_ACTION      # no legal action has a finite learned E[u]: no decision to judge
+        out.append({"id": r["id"], "state": r["state"], "accrued": r["accrued"], "t": r["t"],
+                    "greedy_action": None if undefined else int(a), "optimal_actions": optimal,
+                    "action_values": [_finite(x) for x in q],
+                    "regret": None if undefined else 0.0 if a in optimal else best - float(q[a]),
+                    "optimal": not undefined and a in optimal, "critic_tv": tv})
+    worst = max((x for x in out if x["regret"] is not None), key=lambda x: x["regret"], default=None)
     tvs = [x["critic_tv"] for x in out if x["critic_tv"] is not None]
     worst_tv = max((x for x in out if x["critic_tv"] is not None), key=lambda x: x["critic_tv"], default=None)
     return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
@@ -483,7 +592,7 @@ def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mo
     attains = attains_optimum(roll["policy_value"], value_opt)
     return {
         "value": float(value), "value2": value2, "utility_spec": dist.utility.spec, "learner": dist.learner,
-        "answered_by": dist.answered_by, "greedy_action": None if terminal else int(dist.greedy_action),
+        "answered_by": dist.answered_by, "greedy_action": None if terminal else dist.greedy_action,
         "expected_utility": [_finite(x) if legal else None for x, legal in zip(dist.expected_utility, dist.legal)],
         "rollout_return": roll["return"], "rollout_utility": value_roll, "rollout_final_state": roll["final_state"],
         "policy_value": roll["policy_value"],

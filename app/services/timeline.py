@@ -6,10 +6,11 @@ import torch
 
 import mocdqn
 from mocdqn.io import checkpoint as ckpt
+from mocdqn.learn.agent import UNDEFINED_ACTION, greedy_actions
 from mocdqn.utilities import UtilityError
 
 from ..errors import from_library
-from .decision import PROB_DECIMALS
+from .decision import PROB_DECIMALS, _finite
 from .errors import Invalid, NotFound
 from .registry import TIMELINE_NAME, AgentEntry
 
@@ -66,12 +67,14 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int, utility: s
     for s in range(probs.shape[0]):
         eu = probs[s] @ u
         er = probs[s] @ support.atoms
+        # the library's rule: the best finite E[u] of a legal action; none (null) when no legal action has one
+        greedy = int(greedy_actions(torch.as_tensor(np.where(legal, eu, -np.inf))))
         snapshots.append({
             "steps": int(tl.steps[s]),
             "actions": [{"joint": (joints[s, a][:, None] if i == j else joints[s, a]).tolist(),
-                         "expected_return": er[a].tolist(), "expected_utility": float(eu[a])}
+                         "expected_return": er[a].tolist(), "expected_utility": _finite(eu[a])}
                         for a in range(probs.shape[1])],
-            "greedy_action": int(np.argmax(np.where(legal, eu, -np.inf))),
+            "greedy_action": None if greedy == UNDEFINED_ACTION else greedy,
         })
     return {"state": list(state), "accrued": acc.tolist(), "t": int(tl.t),
             "steps": [int(x) for x in np.asarray(tl.steps)], "pair": list(pair),

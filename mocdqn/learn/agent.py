@@ -90,6 +90,28 @@ def softmax_policy(q: torch.Tensor, temperature: float, epsilon: float) -> torch
     return (1.0 - epsilon) * p + epsilon * uniform
 
 
+#: What `greedy_actions` gives where no legal action has a defined expected utility.
+UNDEFINED_ACTION = -1
+
+
+class UndefinedGreedyAction(ValueError):
+    """The greedy policy has no action at a decision point: no legal action has a finite expected utility."""
+
+
+def greedy_actions(q: torch.Tensor) -> torch.Tensor:
+    """ESR-greedy actions of scores ``q [..., A]`` (illegal actions ``-inf``, see :meth:`Agent.scores`): ``[...]``.
+
+    The rule for undefined expected utilities: an action whose E[u] is not finite (NaN, say 0/0 of an
+    expression, or +-inf, say r0/r1 with mass on r1 = 0 or log of a non-positive return: the expectation
+    does not exist on the learned support) is never chosen; the greedy action is the first best of the
+    finite scores. Where no action has a finite score the choice is undefined: `UNDEFINED_ACTION`, never an
+    arbitrary action (``argmax`` alone would pick the first NaN).
+    """
+    finite = torch.isfinite(q)
+    best = torch.where(finite, q, torch.full_like(q, float("-inf"))).argmax(-1)
+    return torch.where(finite.any(-1), best, torch.full_like(best, UNDEFINED_ACTION))
+
+
 def mask_illegal(q: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
     """``q [..., B, A]`` with ``-inf`` where ``legal [B, A]`` is False."""
     return q.masked_fill(~legal, float("-inf"))
@@ -134,7 +156,7 @@ class ReturnDistribution:
     atoms: np.ndarray               # [K, d] support atoms (future return Z, not yet translated)
     expected_return: np.ndarray     # [A, d]  E[Z(s, a)]
     expected_utility: np.ndarray    # [A]     E[u(G_acc + gamma^t Z(s, a))]
-    greedy_action: int
+    greedy_action: int | None       # None: no legal action has a finite E[u] (`greedy_actions`' rule)
     learner: int                    # which learner's distributions these are
     learner_utility: Utility        # the utility that learner was trained for (a conditioned agent: the one whose
                                     # parameters its network was given)
@@ -388,9 +410,10 @@ class Agent:
         expected = probs @ self.support.atoms                                                      # [A, d]
         q_np = q.double().numpy()
         legal = self.legal(obs_b)[0].numpy()
+        greedy = int(greedy_actions(mask_illegal(q, torch.as_tensor(legal))))
         return ReturnDistribution(
             probs=probs, atoms=self.support.atoms, expected_return=expected, expected_utility=q_np,
-            greedy_action=int(np.argmax(np.where(legal, q_np, -np.inf))), learner=idx,
+            greedy_action=None if greedy == UNDEFINED_ACTION else greedy, learner=idx,
             learner_utility=self.utilities[idx] if self.conditioning is None else
             self.conditioning.utility_of(theta), utility=u,
             answered_by=how, accrued=acc.astype(np.float64), t=t, legal=legal, support=self.support,
@@ -402,6 +425,9 @@ class Agent:
         """ESR-greedy (or softmax, temperature from the config) action for one decision point."""
         dist = self.return_distribution(obs, accrued, t, utility=utility, learner=learner)
         if greedy:
+            if dist.greedy_action is None:
+                raise UndefinedGreedyAction(f"utility: {dist.utility.spec} has no finite expected utility for any legal "
+                                            f"action here (t = {t}); the greedy action is undefined")
             return dist.greedy_action
         rng = rng or np.random.default_rng()
         q = mask_illegal(torch.as_tensor(dist.expected_utility), torch.as_tensor(dist.legal))

@@ -5,6 +5,10 @@ import { stateKey } from "./envview.js";
 import { sweepKey, sweepParams, sweepValues } from "./sweepspec.js";
 
 const DEBOUNCE_MS = 150;
+// While a slider is dragged, an answer with a follow-up already on its way updates the cheap panels only;
+// the heatmaps and the composite (the `dist` key) get the latest answer once the previous drawing is done
+// and this long has passed since an answer was first held back (so a long drag still redraws them).
+const DIST_HOLD_MS = 150;
 const INFO_MS = 6000;
 
 /** Equal utilities ({name, params}); key order does not matter. */
@@ -50,6 +54,8 @@ export function initialState(view) {
     utilitySpec: typeof view.utility === "string" ? view.utility : null,
     // answers
     dist: null, // the /distribution response drawn
+    drawnFor: null, // what `dist` was asked for: {agent, state, accrued, t, learner, utility} (views/stale.js compares)
+    distError: null, // the latest /distribution request failed: {asked (as drawnFor), text}; null once another is asked
     decision: null, // decisionPart(dist), replaced only when it changed
     compareDist: null,
     busy: false,
@@ -72,6 +78,9 @@ export function initialState(view) {
 export function createActions(store, api) {
   // Scheduling of the distribution requests (not state anyone draws): at most one in flight.
   const flight = { timer: null, armed: false, inFlight: false, pending: false, seq: 0 };
+  // The answer whose `dist` is held back (see DIST_HOLD_MS): {patch, since}; and whether the last `dist` set
+  // is still being drawn.
+  const held = { patch: null, since: null, drawing: false, token: 0 };
   let messageId = 0;
   let typedTrial = null; // a typed spec not answered yet: {text, utility, utilitySpec} to go back to
   let timelineSeq = 0;
@@ -90,9 +99,18 @@ export function createActions(store, api) {
     if (kind === "info") setTimeout(() => dismiss(id), INFO_MS);
   }
 
+  const detailOf = (error) => (error instanceof ApiError ? error.detail : error?.message || String(error));
+
+  /** An error banner; one per source: `key`, or the context ("timeline", "3-D view"), so the newest replaces the older. */
   function showError(error, context = "", key = null) {
-    const detail = error instanceof ApiError ? error.detail : error?.message || String(error);
-    showMessage(context ? `${context}: ${detail}` : detail, "error", key);
+    const detail = detailOf(error);
+    showMessage(context ? `${context}: ${detail}` : detail, "error", key ?? (context || "error"));
+  }
+
+  /** A failed /distribution request (a refused spec, "utility", or any other failure): one banner for both. */
+  function showDistributionError(error, context, key) {
+    clearMessage(key === "utility" ? "distribution" : "utility");
+    showError(error, context, key);
   }
 
   function clearMessage(key) {
@@ -166,8 +184,10 @@ export function createActions(store, api) {
     if (!view.pair || view.pair.some((k) => k >= d)) patch.pair = [0, 1];
     if (view.learner !== null && !(agent.learners || []).some((l) => l.index === view.learner)) patch.learner = null;
     // The utility is sent as it is: a typed or linked spec is parsed by the backend (utilityParsed comes
-    // with the answer), the agent's own is known already.
-    const utility = view.utility ?? agent.utility;
+    // with the answer), the agent's own is known already; a link's learner without a utility: that learner's.
+    const learner = patch.learner === null ? null : view.learner;
+    const own = (agent.learners || []).find((l) => learner !== null && l.index === learner)?.utility;
+    const utility = view.utility ?? own ?? agent.utility;
     patch.utility = utility;
     patch.utilityParsed = typeof utility === "string" ? null : utility;
     patch.utilitySpec = typeof utility === "string" ? utility : keepView ? s.utilitySpec : null;
@@ -190,8 +210,10 @@ export function createActions(store, api) {
     // A link's accrued and t belong to its state: kept with it, dropped with it.
     selectState(stateKey(target), { keepConditioning: keepView && known && store.get("accrued") !== null, keepAction: keepView && known,
       refresh: false });
-    loadTimeline();
+    // The timeline after the first answer: it is scored with the utility that answer gives (asked before
+    // it, it would be asked again then, a second large download and drawing on every first load).
     await refresh();
+    if (store.get("agent") === id) loadTimeline();
   }
 
   function selectState(id, { keepConditioning = false, keepAction = false, refresh: doRefresh = true } = {}) {
@@ -226,8 +248,14 @@ export function createActions(store, api) {
     scheduleRefresh();
   }
 
+  /**
+   * A learner picked: it answers under its own utility (the one it was trained for), which the utility
+   * field then shows; "auto" (null) keeps the utility shown and lets the backend pick who answers it.
+   */
   function setLearner(learner) {
-    store.set({ learner });
+    const own = (store.get("agentInfo")?.learners || []).find((l) => l.index === learner)?.utility;
+    typedTrial = null;
+    store.set(own ? { learner, utility: own, utilityParsed: own, utilitySpec: null } : { learner });
     loadTimeline();
     refresh();
   }
@@ -258,11 +286,15 @@ export function createActions(store, api) {
 
   // ------------------------------------------------------------------ utility
 
-  /** An edit in the utility form ({name, params}): drawn live, asked after a short pause. */
-  function editUtility(utility) {
+  /**
+   * An edit in the utility form ({name, params}). A slider's (`live`) is asked at once, or collapsed into
+   * the follow-up of the request in flight; a typed number's after a short pause (not one per keystroke).
+   */
+  function editUtility(utility, { live = false } = {}) {
     typedTrial = null;
     store.set({ utility, utilityParsed: utility });
-    scheduleRefresh();
+    if (live) refresh();
+    else scheduleRefresh();
   }
 
   /** A compact spec (or JSON) typed by the user: sent as it is; the backend's answer fills the form. */
@@ -297,7 +329,8 @@ export function createActions(store, api) {
   /**
    * Ask for the distribution of the current view. At most one request is in flight: edits made meanwhile
    * (a slider dragged over many values) collapse into one follow-up request for the latest view, so the
-   * server never works through a backlog of views nobody looks at any more.
+   * server never works through a backlog of views nobody looks at any more. The follow-up leaves before
+   * the answer in hand is drawn, so that the server computes it while the page draws.
    */
   async function refresh() {
     clearTimeout(flight.timer);
@@ -307,18 +340,39 @@ export function createActions(store, api) {
       return;
     }
     flight.inFlight = true;
+    let show = null;
     try {
-      await fetchDistribution();
+      show = await fetchDistribution();
     } finally {
       flight.inFlight = false;
     }
+    let followUp = null;
     if (flight.pending) {
       flight.pending = false;
-      await refresh();
+      followUp = refresh();
     }
+    show?.();
+    await followUp;
   }
 
   const superseded = (seq) => seq !== flight.seq || flight.pending || flight.armed;
+
+  /** Set `dist` (and what goes with it): the heatmaps and the composite redraw. */
+  function setDist(patch) {
+    held.patch = null;
+    held.since = null;
+    held.drawing = true;
+    const token = ++held.token;
+    store.set(patch);
+    store.idle().then(() => {
+      if (token === held.token) held.drawing = false;
+    });
+  }
+
+  /** The answer held back, drawn after all: the latest request failed, and the panels must agree. */
+  function releaseHeld() {
+    if (held.patch) setDist(held.patch);
+  }
 
   async function fetchDistribution() {
     const s = store.get();
@@ -327,7 +381,8 @@ export function createActions(store, api) {
     const agentId = s.agentInfo.id;
     const stateId = s.state;
     const sent = s.utility;
-    store.set({ busy: true });
+    const asked = { agent: agentId, state: stateId, accrued: s.accrued, t: s.t ?? 0, learner: s.learner ?? null, utility: sent };
+    store.set({ busy: true, distError: null });
     const body = distributionBody(s);
     const comparePromise = s.compare ? fetchCompare(s, body) : Promise.resolve(null);
     let dist;
@@ -339,26 +394,45 @@ export function createActions(store, api) {
       const typed = typedTrial && typedTrial.text === sent && now.utility === sent;
       if (typed && error instanceof ApiError && error.status === 422 && String(error.field || "").startsWith("utility")) {
         // A typed spec the backend refuses: say why, and keep the view (and the link) as it was.
-        store.set({ utility: typedTrial.utility, utilitySpec: typedTrial.utilitySpec });
+        store.set({ utility: typedTrial.utility, utilitySpec: typedTrial.utilitySpec, distError: { asked, text: detailOf(error) } });
         typedTrial = null;
-        if (!flight.pending) store.set({ busy: false, ready: "error" });
-        showError(error, "", "utility");
+        if (!flight.pending) {
+          releaseHeld();
+          store.set({ busy: false, ready: "error" });
+        }
+        showDistributionError(error, "", "utility");
         return;
       }
       if (!flight.pending) {
-        store.set({ busy: false, ready: "error" });
-        showError(error, "distribution", "distribution");
+        releaseHeld();
+        store.set({ busy: false, ready: "error", distError: { asked, text: detailOf(error) } });
+        showDistributionError(error, "distribution", "distribution");
       }
       return;
     }
     const compare = await comparePromise;
+    return () => showDistribution(seq, asked, dist, compare);
+  }
+
+  /**
+   * Draw an answer (refresh() calls this once the follow-up, if any, has left). Edits of the same view are
+   * drawn as they come, for live feedback: the cheap panels (`decision`: the summary, its verdict, the
+   * paths, the marginals) on every answer; the heatmaps and the composite (`dist`) on the latest one,
+   * or on the one in hand when they have been held back for DIST_HOLD_MS and are done drawing.
+   */
+  function showDistribution(seq, asked, dist, compare) {
     const now = store.get();
+    const sent = asked.utility;
     // Another agent or state was chosen meanwhile: this answer belongs to a view that is gone (the pending
-    // follow-up draws the new one). Edits of the same view are drawn as they come, for live feedback.
-    if (now.agent !== agentId || now.state !== stateId) return;
+    // follow-up draws the new one).
+    if (now.agent !== asked.agent || now.state !== asked.state) {
+      held.patch = null;
+      held.since = null;
+      return;
+    }
     clearMessage("distribution");
     const decision = decisionPart(dist);
-    const patch = { dist, compareDist: compare };
+    const patch = {};
     if (!now.decision || JSON.stringify(now.decision) !== JSON.stringify(decision)) patch.decision = decision;
     if (now.utility === sent) {
       // The answer is for the utility asked now: the form shows what the backend parsed, the link its spec.
@@ -369,15 +443,23 @@ export function createActions(store, api) {
       if (!sameUtility(now.utilityParsed, dist.utility)) patch.utilityParsed = dist.utility;
       if (typeof sent !== "string") patch.utilitySpec = dist.utility_spec;
     }
+    const distPatch = { dist, compareDist: compare, drawnFor: asked };
+    const latest = !superseded(seq);
+    held.since ??= performance.now();
     store.set(patch);
-    // the timeline scores its snapshots with the utility shown (it holds the start state's only: it says so)
-    const tl = store.get().timeline;
-    if (tl && !sameTimelineAsk(timelineWanted(store.get()), tl.asked)) loadTimeline();
+    if (latest || (!held.drawing && performance.now() - held.since >= DIST_HOLD_MS)) setDist(distPatch);
+    else held.patch = distPatch; // replaced by a newer answer, or drawn if the latest request fails
+    if (!latest) return; // neither the timeline nor the ready signal for an answer already superseded
     // Published once every panel has drawn it, and only for the latest request: what is drawn is then
     // the view in the URL (tests and users may rely on it from here on). Not awaited: the next request
     // need not wait for plotly.
     store.idle().then(() => {
-      if (!superseded(seq)) store.set({ busy: false, ready: String(seq) });
+      if (superseded(seq)) return;
+      store.set({ busy: false, ready: String(seq) });
+      // The timeline scores its snapshots with the utility shown (it holds the start state's only: it says
+      // so); asked once the panels are drawn, since its answer is large to read and draw.
+      const tl = store.get().timeline;
+      if (tl && !sameTimelineAsk(timelineWanted(store.get()), tl.asked)) loadTimeline();
     });
   }
 
@@ -530,7 +612,7 @@ export function createActions(store, api) {
     const s = store.get();
     const dist = s.decision;
     if (!dist || !s.agentInfo || dist.agent !== s.agentInfo.id) return null;
-    const action = s.action ?? dist.greedy_action;
+    const action = s.action ?? dist.greedy_action ?? 0; // no greedy action (an undefined E[u]): the first
     const seq = ++view3dSeq;
     try {
       await api.postView3d({ agent: s.agentInfo.id, state: dist.state, accrued: dist.accrued, t: dist.t, utility: dist.utility,

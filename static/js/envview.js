@@ -1,9 +1,17 @@
 // Draws an agent's environment as SVG from the states endpoint's Layout (grid | graph | tree), lets the
-// user click a state, and overlays the greedy rollout path and the oracle's optimal path.
+// user click a state (or reach it by keyboard: the drawing is one Tab stop, the arrow keys move between
+// states, Enter or Space selects), and overlays the greedy rollout path and the oracle's optimal path.
+//
+// Every state's hit area is at least TARGET px across on screen (WCAG 2.2 target size): the SVG is given a
+// minimum width at which its smallest hit area reaches it, and scrolls inside its card when wider.
 
 const SVG_NS = "http://www.w3.org/2000/svg";
 const CELL = 30;
 const GRID_MOVES = { up: [-1, 0], down: [1, 0], left: [0, -1], right: [0, 1] };
+const TARGET = 26; // px: the smallest hit area on screen, a margin above WCAG's 24
+const TREE_SPACING = 28; // viewBox units (drawn 1:1 or larger) between neighbouring leaves
+const GRAPH_HIT = 22; // radius of a graph node's hit area (its circle is 18)
+const KEY_DIRECTIONS = { ArrowUp: [0, -1], ArrowDown: [0, 1], ArrowLeft: [-1, 0], ArrowRight: [1, 0] };
 
 function el(name, attrs = {}, parent = null) {
   const node = document.createElementNS(SVG_NS, name);
@@ -88,20 +96,59 @@ export class EnvView {
     this.states = states;
     this.positions.clear();
     this.container.replaceChildren();
-    this.svg = el("svg", { class: "env-svg", role: "img", "aria-label": `environment (${layout.kind})` }, this.container);
+    this.svg = el("svg", { class: `env-svg env-${layout.kind}`, role: "group",
+      "aria-label": `environment (${layout.kind}): arrow keys move between states, Enter selects` }, this.container);
     const draw = { grid: () => this.drawGrid(), graph: () => this.drawGraph(), tree: () => this.drawTree() }[layout.kind];
     if (!draw) {
       this.container.textContent = `unknown layout kind ${layout.kind}`;
       return;
     }
-    draw();
+    const hitSize = draw(); // the smallest hit area, in viewBox units
+    const width = Number(this.svg.getAttribute("viewBox").split(/\s+/)[2]);
+    this.svg.style.minWidth = `${Math.ceil((width * TARGET) / hitSize)}px`;
     this.pathLayer = el("g", { class: "paths" }, this.svg);
     // On graphs and trees the nodes (and their labels) sit above the paths; on the grid paths go over cells.
     if (layout.kind !== "grid") for (const node of [...this.svg.querySelectorAll("g.node")]) this.svg.appendChild(node);
     this.policyLayer = el("g", { class: "policy" }, this.svg);
+    // Painted above the paths and policy marks, so that an arrowhead never hides a treasure's value.
+    this.labelLayer = el("g", { class: "labels" }, this.svg);
+    for (const [x, y, text] of this.labels) el("text", { x, y, class: "treasure-value" }, this.labelLayer).textContent = text;
+    // The selected state's mark last: above everything else.
     this.markerLayer = el("g", { class: "markers" }, this.svg);
     this.addArrowDefs();
+    this.nodes = new Map([...this.svg.querySelectorAll(".state")].map((node) => [node.dataset.state, node]));
+    this.setTabStop(this.selected && this.nodes.has(this.selected) ? this.selected : this.nodes.keys().next().value);
     if (this.selected) this.setSelected(this.selected);
+  }
+
+  /** The one state of the drawing that Tab reaches (a roving tabindex: the others are reached by arrow keys). */
+  setTabStop(stateId) {
+    if (stateId === undefined || !this.nodes.has(stateId)) return;
+    for (const [id, node] of this.nodes) node.setAttribute("tabindex", id === stateId ? "0" : "-1");
+    this.tabStop = stateId;
+  }
+
+  /** The state nearest to `from` in a key's direction (on screen), or null: works for every layout. */
+  neighbour(from, [dx, dy]) {
+    const [x0, y0] = this.positions.get(from);
+    let best = null;
+    let bestScore = Infinity;
+    for (const id of this.nodes.keys()) {
+      const pos = this.positions.get(id);
+      if (id === from || !pos) continue;
+      const along = (pos[0] - x0) * dx + (pos[1] - y0) * dy;
+      const across = Math.abs((pos[0] - x0) * dy) + Math.abs((pos[1] - y0) * dx);
+      if (along <= 0 || across > 2 * along) continue; // not in that direction (a 2:1 cone)
+      const score = along + 2 * across;
+      if (score < bestScore) [best, bestScore] = [id, score];
+    }
+    return best;
+  }
+
+  focusState(stateId) {
+    if (!stateId) return;
+    this.setTabStop(stateId);
+    this.nodes.get(stateId).focus();
   }
 
   addArrowDefs() {
@@ -119,13 +166,23 @@ export class EnvView {
   selectable(node, stateId, label) {
     node.classList.add("state");
     node.dataset.state = stateId;
-    node.setAttribute("tabindex", "0");
+    node.setAttribute("tabindex", "-1");
+    node.setAttribute("role", "button");
+    node.setAttribute("aria-label", label);
     title(node, label);
     node.addEventListener("click", () => this.onSelect(stateId));
+    node.addEventListener("focus", () => this.setTabStop(stateId));
     node.addEventListener("keydown", (e) => {
       if (e.key === "Enter" || e.key === " ") {
         e.preventDefault();
         this.onSelect(stateId);
+      } else if (KEY_DIRECTIONS[e.key]) {
+        e.preventDefault();
+        this.focusState(this.neighbour(stateId, KEY_DIRECTIONS[e.key]));
+      } else if (e.key === "Home" || e.key === "End") {
+        e.preventDefault();
+        const ids = [...this.nodes.keys()];
+        this.focusState(e.key === "Home" ? ids[0] : ids[ids.length - 1]);
       }
     });
   }
@@ -135,6 +192,7 @@ export class EnvView {
     this.svg.setAttribute("viewBox", `-22 -18 ${cols * CELL + 28} ${rows * CELL + 24}`);
     const byCell = new Map(cells.map((c) => [`${c.row},${c.col}`, c]));
     const stateById = new Map(this.states.map((s) => [s.id, s]));
+    this.labels = [];
     for (let c = 0; c < cols; c++) el("text", { x: c * CELL + CELL / 2, y: -5, class: "axis-label" }, this.svg).textContent = c;
     for (let r = 0; r < rows; r++) el("text", { x: -8, y: r * CELL + CELL / 2 + 4, class: "axis-label" }, this.svg).textContent = r;
     for (let r = 0; r < rows; r++) {
@@ -142,10 +200,8 @@ export class EnvView {
         const cell = byCell.get(`${r},${c}`) || { type: "sea" };
         const id = `${r},${c}`;
         const g = el("g", { class: `cell cell-${cell.type}` }, this.svg);
-        el("rect", { x: c * CELL, y: r * CELL, width: CELL, height: CELL }, g);
-        if (cell.type === "treasure") {
-          el("text", { x: c * CELL + CELL / 2, y: r * CELL + CELL / 2 + 4, class: "treasure-value" }, g).textContent = cell.value;
-        }
+        el("rect", { x: c * CELL, y: r * CELL, width: CELL, height: CELL, class: "hit" }, g);
+        if (cell.type === "treasure") this.labels.push([c * CELL + CELL / 2, r * CELL + CELL / 2 + 4, cell.value]);
         this.positions.set(id, [c * CELL + CELL / 2, r * CELL + CELL / 2]);
         const state = stateById.get(id);
         if (state) {
@@ -154,6 +210,7 @@ export class EnvView {
         }
       }
     }
+    return CELL;
   }
 
   /** Node coordinates of graph/tree layouts scaled into a box of the given width and height. */
@@ -192,36 +249,43 @@ export class EnvView {
     const [W, H] = [520, 300];
     this.svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
     const scaled = this.scaledNodes(W, H, 44);
+    this.labels = [];
     this.drawEdges(scaled, { labels: true });
     for (const node of this.layout.nodes) {
       const [x, y] = scaled.get(String(node.id));
       const id = this.stateIdOfNode(node);
       this.positions.set(id, [x, y]);
       const g = el("g", { class: "node" }, this.svg);
-      el("circle", { cx: x, cy: y, r: 18 }, g);
+      el("circle", { cx: x, cy: y, r: GRAPH_HIT, class: "hit" }, g);
+      el("circle", { cx: x, cy: y, r: 18, class: "body" }, g);
       el("text", { x, y: y + 4, class: "node-label" }, g).textContent = node.label ?? node.id;
       if (this.states.some((s) => s.id === id)) this.selectable(g, id, node.label ?? id);
     }
+    return 2 * GRAPH_HIT;
   }
 
   drawTree() {
-    const n = this.layout.nodes.length;
     const leaves = this.layout.nodes.filter((x) => x.leaf).length || 1;
-    const [W, H] = [Math.max(560, leaves * 7), 320];
+    const pad = 16;
+    // Leaves TREE_SPACING apart at 1:1: a deep tree is wider than its card and scrolls inside it.
+    const [W, H] = [Math.max(560, (leaves - 1) * TREE_SPACING + 2 * pad), 340];
     this.svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
-    const scaled = this.scaledNodes(W, H, 14);
+    const scaled = this.scaledNodes(W, H, pad);
+    this.labels = [];
     this.drawEdges(scaled, { labels: false });
-    const radius = n > 100 ? 3.2 : 6;
+    const hit = TREE_SPACING / 2 - 1;
     for (const node of this.layout.nodes) {
       const [x, y] = scaled.get(String(node.id));
       const id = this.stateIdOfNode(node);
       this.positions.set(id, [x, y]);
       const g = el("g", { class: node.leaf ? "node leaf" : "node" }, this.svg);
-      el("circle", { cx: x, cy: y, r: node.leaf ? radius * 0.8 : radius }, g);
+      el("circle", { cx: x, cy: y, r: hit, class: "hit" }, g);
+      el("circle", { cx: x, cy: y, r: node.leaf ? 5 : 6, class: "body" }, g);
       const label = node.leaf && node.fruit ? `leaf ${id}: fruit ${JSON.stringify(node.fruit)}` : `node ${id}`;
       if (this.states.some((s) => s.id === id)) this.selectable(g, id, label);
       else title(g, label);
     }
+    return 2 * hit;
   }
 
   setSelected(stateId) {
@@ -230,12 +294,25 @@ export class EnvView {
     for (const node of this.svg.querySelectorAll(".state.selected")) node.classList.remove("selected");
     const node = this.svg.querySelector(`.state[data-state="${CSS.escape(stateId)}"]`);
     if (node) node.classList.add("selected");
+    if (node && this.nodes) this.setTabStop(stateId);
     this.markerLayer?.replaceChildren();
     const pos = this.positions.get(stateId);
     if (pos && this.markerLayer) {
-      const r = this.layout.kind === "grid" ? CELL / 2 - 2 : this.layout.kind === "tree" ? 7 : 22;
-      el("circle", { cx: pos[0], cy: pos[1], r, class: "selected-ring" }, this.markerLayer);
+      // around the state's policy mark (grid arrow, ring), on a white halo: visible on any colour
+      const r = this.layout.kind === "grid" ? CELL / 2 - 1 : this.layout.kind === "tree" ? TREE_SPACING / 2 - 1 : 27;
+      const mark = el("g", { class: "selected-mark", "data-state": stateId }, this.markerLayer);
+      el("circle", { cx: pos[0], cy: pos[1], r, class: "selected-halo" }, mark);
+      el("circle", { cx: pos[0], cy: pos[1], r, class: "selected-ring" }, mark);
     }
+    if (node) this.reveal(node);
+  }
+
+  /** Scroll a drawing wider than its card (a deep tree) so that `node` is in sight, centred when it was not. */
+  reveal(node) {
+    const box = this.container.getBoundingClientRect();
+    const at = node.getBoundingClientRect();
+    if (this.container.scrollWidth <= this.container.clientWidth || (at.left >= box.left && at.right <= box.right)) return;
+    this.container.scrollLeft += at.left + at.width / 2 - (box.left + box.width / 2);
   }
 
   /**
@@ -258,16 +335,37 @@ export class EnvView {
       const text = (row.optimal ? `${row.id}: greedy ${greedy} is optimal` : `${row.id}: greedy ${greedy}, optimal ${best} (regret ${Number(row.regret.toPrecision(3))})`) + critic;
       let mark;
       if (this.layout.kind === "grid") {
-        mark = el("text", { x: pos[0] + CELL / 2 - 7, y: pos[1] + CELL / 2 - 3, class: `policy-mark ${kind}` }, this.policyLayer);
+        // centred in the cell, inside the selected state's ring
+        mark = el("text", { x: pos[0], y: pos[1] + 6, class: `policy-mark ${kind}` }, this.policyLayer);
         mark.textContent = glyph[greedy] ?? greedy.slice(0, 1);
       } else {
-        const r = this.layout.kind === "tree" ? (this.layout.nodes.length > 100 ? 5 : 9) : 23;
+        const r = this.layout.kind === "tree" ? 9 : 23;
         mark = el("circle", { cx: pos[0], cy: pos[1], r, class: `policy-ring ${kind}` }, this.policyLayer);
       }
       mark.dataset.state = row.id;
       mark.dataset.optimal = String(row.optimal);
       title(mark, text);
     }
+  }
+
+  /** What the drawing's marks mean, for a saved file's legend (download.js standaloneSvg): what is drawn now. */
+  legend() {
+    const items = [
+      { label: "greedy rollout", kind: "line", colour: "#2563eb" },
+      { label: "oracle optimum", kind: "line", colour: "#ea580c", dash: "6 4" },
+    ];
+    const marks = [...(this.policyLayer?.children || [])];
+    const glyph = this.layout.kind === "grid" ? "→" : null;
+    for (const [optimal, colour, label] of [["true", "#15803d", "policy: greedy action optimal"], ["false", "#dc2626", "policy: greedy action not optimal"]]) {
+      if (!marks.some((m) => m.dataset.optimal === optimal)) continue;
+      items.push(glyph ? { label, kind: "glyph", glyph, colour } : { label, kind: "ring", colour, dash: optimal === "true" ? null : "3 2" });
+    }
+    if (this.layout.kind === "grid" && this.layout.cells.some((c) => c.type === "treasure")) {
+      items.push({ label: "treasure (its value)", kind: "swatch", colour: "#facc15" });
+    }
+    if (this.layout.kind === "tree") items.push({ label: "leaf (fruit)", kind: "swatch", colour: "#dcfce7" });
+    if (this.selected) items.push({ label: "selected state", kind: "ring", colour: "#111827" });
+    return items;
   }
 
   /** paths: {greedy: [state ids], optimum: [state ids]}; each drawn as an arrowed polyline. */

@@ -20,6 +20,7 @@ export function emptyView() {
     policy: false, // the policy map drawn on the environment
     contours: true, // the utility's level lines on the heatmaps
     truth: false, // the true distributions on the heatmaps
+    heatmap: { full: false, log: false }, // the heatmaps over the full support (not where the mass is), log colour scale
   };
 }
 
@@ -106,6 +107,8 @@ export function viewFromQuery(search) {
   view.policy = q.get("policy") === "1";
   view.contours = q.get("contours") !== "0";
   view.truth = q.get("truth") === "1";
+  const heatmap = (q.get("heatmap") || "").split(",");
+  view.heatmap = { full: heatmap.includes("full"), log: heatmap.includes("log") };
   return view;
 }
 
@@ -127,6 +130,8 @@ export function queryFromView(view) {
   if (view.policy) q.set("policy", "1");
   if (view.contours === false) q.set("contours", "0");
   if (view.truth) q.set("truth", "1");
+  const heatmap = ["full", "log"].filter((flag) => view.heatmap?.[flag]);
+  if (heatmap.length) q.set("heatmap", heatmap.join(","));
   const sweep = view.sweep;
   if (sweep && sweep.param) {
     q.set("sweep", [sweep.param, formatNumber(sweep.from), formatNumber(sweep.to), sweep.n].join(":"));
@@ -144,7 +149,7 @@ export function writeViewToUrl(view, win = window) {
 
 /** The store keys that make up the view in the address bar (utilitySpec stands for the utility). */
 export const VIEW_KEYS = ["agent", "learner", "state", "accrued", "t", "pair", "utilitySpec", "action", "compare", "sweep", "policy",
-  "contours", "truth"];
+  "contours", "truth", "heatmap"];
 
 /** Keep the address bar in step with the store's view (the utility as its compact spec). */
 export function syncUrl(store, win = window) {

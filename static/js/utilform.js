@@ -12,6 +12,26 @@ export function niceStep(lo, hi) {
   return steps.find((step) => span / step >= 50 - 1e-9) ?? power / 2;
 }
 
+/**
+ * Per objective: whether its returns are whole numbers, as far as the page can tell. They are on an
+ * undiscounted objective (gamma 1) whose accrued rewards at every listed state are whole (the DST's time,
+ * -1 a step); not where one is not (the DST's treasures), nor before the states are known.
+ */
+export function wholeObjectives(agentInfo, states) {
+  const listed = states?.states || [];
+  return (agentInfo?.gamma || []).map((g, k) => g === 1 && listed.length > 0
+    && listed.every((st) => Number.isFinite(st.accrued?.[k]) && Math.abs(st.accrued[k] - Math.round(st.accrued[k])) < 1e-6));
+}
+
+/**
+ * The slider step of a scalar parameter: 1 for a threshold on whole returns (a deadline against the steps
+ * taken: outcomes change sides only at whole values), else null (niceStep over the range).
+ */
+export function wholeStep(row, whole) {
+  const th = row?.threshold;
+  return th && Math.abs(th.sign) === 1 && whole?.[th.objective] ? 1 : null;
+}
+
 /** The value shown for a vector parameter the utility leaves at its d-dependent default. */
 export function vectorGuess(row, d) {
   const doc = row.default_doc || "";
@@ -81,6 +101,8 @@ export class UtilityForm {
     this.utility = null;
     this.objectiveNames = [];
     this.presets = {};
+    this.whole = [];
+    this.fine = false; // "fine steps": the sliders of whole-step parameters step as the others do
   }
 
   schemaOf(name) {
@@ -90,12 +112,14 @@ export class UtilityForm {
   /**
    * Render the controls for `utility` ({name, params}); does not call onChange. `support`
    * ({v_min, v_max}, the agent's) bounds the sliders of threshold parameters (the DST debt and
-   * deadline) to the returns the agent can represent; a typed value may still go beyond.
+   * deadline) to the returns the agent can represent; a typed value may still go beyond. `whole`
+   * (wholeObjectives) gives a threshold on whole returns whole steps, and a "fine steps" box.
    */
-  render(utility, objectiveNames, presets = {}, support = null, conditioning = null) {
+  render(utility, objectiveNames, presets = {}, support = null, conditioning = null, whole = []) {
     this.utility = { name: utility.name, params: { ...(utility.params || {}) } };
     this.support = support;
     this.conditioning = conditioning;
+    this.whole = whole;
     this.objectiveNames = objectiveNames;
     this.presets = presets;
     const d = objectiveNames.length;
@@ -156,6 +180,23 @@ export class UtilityForm {
           value, range.name, (v) => { this.utility.params[range.name] = v; }, range.name));
       }
     }
+    if (this.container.querySelector("input[type=range][data-fine-step]")) this.container.append(this.fineControl());
+  }
+
+  /** "fine steps": whole-step sliders step as finely as the others (the number field takes any value). */
+  fineControl() {
+    const wrap = node("label", { class: "toggle", title: "the returns compared are whole numbers, so the slider steps by 1; " +
+      "tick to step finer (the number field takes any value)" });
+    const box = node("input", { type: "checkbox", id: "utility-fine", "aria-label": "fine slider steps" });
+    box.checked = this.fine;
+    box.addEventListener("change", () => {
+      this.fine = box.checked;
+      for (const slider of this.container.querySelectorAll("input[type=range][data-fine-step]")) {
+        slider.step = this.fine ? slider.dataset.fineStep : slider.dataset.wholeStep;
+      }
+    });
+    wrap.append(box, document.createTextNode(" fine steps"));
+    return wrap;
   }
 
   switchFamily(name) {
@@ -165,28 +206,34 @@ export class UtilityForm {
     this.emit();
   }
 
-  emit() {
-    this.onChange({ name: this.utility.name, params: structuredClone(this.utility.params) });
+  /** Report the edit; `live` (a slider moving) asks for it at once rather than after a pause. */
+  emit({ live = false } = {}) {
+    this.onChange({ name: this.utility.name, params: structuredClone(this.utility.params) }, { live });
   }
 
   scalarControl(row, value, label, set, key) {
     const wrap = node("div", { class: "param", title: `${row.description} (default ${row.default_doc})` });
     const [lo, hi] = sliderRange(row, value, this.support, this.conditioning, row.rangeName ?? row.name);
     wrap.append(node("span", { class: "param-name" }, label));
+    const fine = niceStep(lo, hi);
+    const whole = wholeStep(row, this.whole);
+    // whole positions from a whole minimum (a range input counts its steps from min)
+    const [min, max] = whole ? [Math.floor(Math.min(lo, value)), Math.ceil(Math.max(hi, value))] : [Math.min(lo, value), Math.max(hi, value)];
     const slider = node("input", {
       type: "range",
-      min: Math.min(lo, value),
-      max: Math.max(hi, value),
-      step: niceStep(lo, hi),
+      min,
+      max,
+      step: whole && !this.fine ? whole : fine,
       value,
       "data-param": key,
       "aria-label": `${label} slider`,
+      ...(whole ? { "data-whole-step": whole, "data-fine-step": fine } : {}),
     });
     const number = node("input", { type: "number", step: "any", value, "data-param": key, "aria-label": label, class: "param-number" });
     slider.addEventListener("input", () => {
       number.value = slider.value;
       set(Number(slider.value));
-      this.emit();
+      this.emit({ live: true });
     });
     number.addEventListener("input", () => {
       if (number.value === "" || !Number.isFinite(Number(number.value))) return;

@@ -46,6 +46,10 @@ def test_dragging_the_deadline_moves_the_path_to_the_oracles_treasure(page, live
     debt.fill(str(DEBT))
     token = wait_update(page, token)
     slider = page.locator('#utility-form input[type="range"][data-param="deadline"]')
+    # the deadline slider steps by whole time steps on DST; 14.5 and 17.5 take its fine steps
+    assert slider.get_attribute("step") == "1"
+    page.check("#utility-fine")
+    assert float(slider.get_attribute("step")) < 0.5
     reached = []
     for deadline in (12, 14.5, 16, 17.5, 22):
         slider.fill(str(deadline))          # the slider's own input event, as a drag passing this position

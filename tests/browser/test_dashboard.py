@@ -188,15 +188,16 @@ def test_utility_contours_are_the_apis_utility_map_and_follow_an_edit(page, live
     token = open_dashboard(page, live_server)
 
     def contours():
+        # the level sets are drawn over the heatmap's cells from its customdata, the API's grid
         return page.evaluate("""() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map(
-            (p) => (p.data || []).filter((d) => d.type === 'contour').map((d) => d.z))""")
+            (p) => ((p.data || []).some((d) => d.meta && d.meta.level) ? [p.data[0].customdata] : []))""")
 
     api = api_distribution(live_server, shown_view(page))
     assert api["utility_map"]["kind"] == "exact"
     drawn = contours()
     for action, lines in zip(api["actions"], drawn):
         assert lines == ([api["utility_map"]["grid"]] if action["legal"] else [])
-    assert page.locator("#heatmaps .heatmap-card .contourlayer path").count() > 0
+    assert page.locator("#heatmaps .heatmap-card .legend .traces").count() > 0
 
     page.locator('#utility-form input.param-number[data-param="deadline"]').fill("16")
     token = wait_update(page, token)
@@ -672,15 +673,15 @@ def test_plot_builders_on_a_worked_example(page, live_server):
             x: heat.data[0].x, y: heat.data[0].y, z: heat.data[0].z,
             xtitle: heat.layout.xaxis.title.text, ytitle: heat.layout.yaxis.title.text,
             yrange: heat.layout.yaxis.range, title: heat.layout.title.text,
-            marker: [heat.data[1].x[0], heat.data[1].y[0]],
+            marker: (({x, y}) => [x[0], y[0]])(heat.data.find((t) => (t.hovertemplate || '').startsWith('E[Z]'))),
             compositeHeatmaps: composite.data.filter((t) => t.type === 'heatmap').map((t) => [t.coloraxis, t.xaxis, t.yaxis]),
             compositeTitles: composite.layout.annotations.map((a) => a.text),
             cmax: composite.layout.coloraxis.cmax,
             atoms: p.atomValues(dist.support),
-            // a far penalty (-100), however many cells it covers, must not take every level; a 1-2-5 step
-            levels: p.contourLevels([...Array(30).fill(-100), ...Array.from({length: 40}, (_, k) => -5 + k * 0.25)]),
-            even: p.contourLevels([0, 1, 2, 3, 4, 5, 6]),
-            flat: p.contourLevels([3, 3, 3]),
+            // a far penalty (-100), however many cells it covers, is its own level; a 1-2-5 step above it
+            levels: p.utilityLevels([...Array(30).fill(-100), ...Array.from({length: 40}, (_, k) => -5 + k * 0.25)]).bins.map((b) => b.lo),
+            even: p.utilityLevels(Array.from({length: 21}, (_, k) => k * 0.3)).bins.map((b) => b.lo),
+            flat: p.utilityLevels([3, 3, 3]),
             // truth over a pair of three objectives: points merged by the shown two, the box grown to hold them
             truth: (() => {
                 const t0 = {points: [[20, 1, 5], [20, 1, 7], [0, 3, 1]], probs: [0.25, 0.25, 0.5], tv: 0.5};
@@ -695,8 +696,8 @@ def test_plot_builders_on_a_worked_example(page, live_server):
                 const d = {...dist, utility_map: {kind: 'exact', grid, per_action: null}};
                 const f = p.heatmapFigure(d, 0, {contours: true});
                 const off = p.heatmapFigure(d, 0, {});
-                return {types: f.data.map((t) => t.type), z: f.data[1].z, custom: f.data[0].customdata,
-                        hover: f.data[0].hovertemplate, offTypes: off.data.map((t) => t.type)};
+                return {types: f.data.map((t) => t.type), levels: f.data.filter((t) => t.meta?.level).map((t) => t.name),
+                        custom: f.data[0].customdata, hover: f.data[0].hovertemplate, offTypes: off.data.map((t) => t.type)};
             })(),
         };
     }""")
@@ -712,13 +713,15 @@ def test_plot_builders_on_a_worked_example(page, live_server):
     assert "E[u] = 2.5" in out["compositeTitles"][0] and "greedy" in out["compositeTitles"][1]
     assert out["cmax"] == 1
     assert out["atoms"] == [[0, 10, 20], [0, 1, 2, 3]]
-    assert out["levels"] == {"start": -4, "end": 4, "size": 2}
+    assert out["levels"] == [-100, -6, -4, -2, 0, 2, 4]
     assert out["flat"] is None
-    assert out["even"] == {"start": 0, "end": 6, "size": 1}
+    assert out["even"] == [0, 2, 4, 6]
     grid = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]]
-    assert out["withMap"]["types"] == ["heatmap", "contour", "scatter"] and out["withMap"]["z"] == grid
+    # heatmap, the mass cells' outline, a boundary per level below the top (few values: each its own), E[Z]
+    assert out["withMap"]["types"] == ["heatmap"] + ["scatter"] * 7
+    assert out["withMap"]["levels"] == ["u = 0", "u = 1", "u = 2", "u = 3", "u = 4"]
     assert out["withMap"]["custom"] == grid and "u = %{customdata" in out["withMap"]["hover"]
-    assert out["withMap"]["offTypes"] == ["heatmap", "scatter"]
+    assert out["withMap"]["offTypes"] == ["heatmap", "scatter", "scatter"]
     assert out["truth"]["x"] == [1, 3] and out["truth"]["y"] == [20, 0] and out["truth"]["p"] == [0.5, 0.5]
     assert out["truth"]["none"] is None and out["truth"]["box"] == [[0, 2], [1, 3]]
     # beyond the support (y in 0..20, x in 0..3): drawn on its edge as a diamond
@@ -881,15 +884,16 @@ def test_parameter_map_over_debt_and_deadline_is_the_api_grid(page, live_server,
 
 def test_a_change_redraws_only_the_panels_that_depend_on_it(page, live_server):
     """The store calls a panel only when a key it depends on changed: toggling the contours redraws the
-    heatmaps (with the same numbers), not the decision, marginals, composite or environment; choosing an
-    action marks it without redrawing any plot."""
+    heatmaps (with the same numbers) and the composite (which draws them too), not the decision, marginals
+    or environment; choosing an action marks it without redrawing any plot."""
     token = open_dashboard(page, live_server)
-    others = [".summary-card", "#marginals-plot", "#composite-plot", "#env-view"]
+    others = [".summary-card", "#marginals-plot", "#env-view"]
     before = {sel: rendered(page, sel) for sel in others}
     assert all(before.values()), before
-    heat = rendered(page, "#heatmaps")
+    heat, composite = rendered(page, "#heatmaps"), rendered(page, "#composite-plot")
     page.uncheck("#utility-contours")
     heat = wait_rendered(page, "#heatmaps", heat)
+    composite = wait_rendered(page, "#composite-plot", composite)
     assert {sel: rendered(page, sel) for sel in others} == before
     assert ready_token(page) == token, "no new request for a drawing option"
     api = api_distribution(live_server, shown_view(page))
@@ -900,6 +904,7 @@ def test_a_change_redraws_only_the_panels_that_depend_on_it(page, live_server):
     page.wait_for_selector('#actions-table tbody tr[data-action="1"].chosen')
     assert "chosen" in page.get_attribute('#heatmaps .heatmap-card[data-action="1"]', "class")
     assert rendered(page, "#heatmaps") == heat and {sel: rendered(page, sel) for sel in others} == before
+    assert rendered(page, "#composite-plot") == composite
     assert shown_view(page)["action"] == "1"
     assert_no_console_errors(page)
 

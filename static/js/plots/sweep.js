@@ -1,5 +1,28 @@
 // The parameter sweep (POST /sweep): a line over one parameter, a map over two, and its CSV. Pure.
-import { baseLayout, csvText, HEAT_SCALE } from "./common.js";
+import { baseLayout, csvText, fmt, HEAT_SCALE } from "./common.js";
+
+// One colour per outcome on the map (Tableau 10 and two more): neighbouring returns such as DST's treasures
+// 20.3, 22.4 and 23.7 sit close on a continuous scale but are different outcomes, and must read apart.
+export const OUTCOME_COLOURS = ["#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7",
+  "#9c755f", "#bab0ac", "#1d2433", "#a0cbe8"];
+
+/**
+ * A stepped colour scale that gives each of the sorted distinct `values` its own colour of OUTCOME_COLOURS
+ * over [zmin, zmax] = [first, last] (plotly interpolates within a step, never across one), or null when
+ * there are more values than colours.
+ */
+export function outcomeScale(values) {
+  if (values.length > OUTCOME_COLOURS.length) return null;
+  const [lo, hi] = values.length > 1 ? [values[0], values[values.length - 1]] : [values[0] - 1, values[0] + 1];
+  const at = values.map((v) => (v - lo) / (hi - lo));
+  const scale = [[0, OUTCOME_COLOURS[0]]];
+  for (let k = 1; k < values.length; k++) {
+    const edge = (at[k - 1] + at[k]) / 2;
+    scale.push([edge, OUTCOME_COLOURS[k - 1]], [edge, OUTCOME_COLOURS[k]]);
+  }
+  scale.push([1, OUTCOME_COLOURS[values.length - 1]]);
+  return { colorscale: scale, zmin: lo, zmax: hi };
+}
 
 /**
  * A utility parameter swept at one decision point (POST /sweep): the greedy policy's exact E[u] and the
@@ -56,9 +79,9 @@ export function sweepFigure(sweep, pair, current) {
 
 /**
  * A map over two utility parameters (POST /sweep with param2): side by side, the return on the first
- * shown objective that the greedy rollout ends with and the one the exact optimum ends with, on one
- * colour scale; crosses mark the points where the greedy policy misses the optimum, a ring the current
- * parameters.
+ * shown objective that the greedy rollout ends with and the one the exact optimum ends with, one
+ * categorical colour per distinct return with a legend (a continuous scale when there are too many);
+ * crosses mark the points where the greedy policy misses the optimum, a ring the current parameters.
  */
 export function sweepMapFigure(sweep, pair, current = [null, null]) {
   const k = pair[0];
@@ -68,10 +91,12 @@ export function sweepMapFigure(sweep, pair, current = [null, null]) {
   const greedyZ = grid((p) => p.rollout_return[k]);
   const optimumZ = grid((p) => p.optimum_return[k]);
   const all = [...greedyZ.flat(), ...optimumZ.flat()].filter(Number.isFinite);
-  const [zmin, zmax] = [Math.min(...all), Math.max(...all)];
+  const outcomes = [...new Set(all)].sort((a, b) => a - b);
+  const categorical = outcomes.length ? outcomeScale(outcomes) : null;
+  const { colorscale, zmin, zmax } = categorical || { colorscale: HEAT_SCALE, zmin: Math.min(...all), zmax: Math.max(...all) };
   const name = sweep.objective_names[k];
   const heat = (z, axis, title, showscale) => ({
-    type: "heatmap", x: xs, y: ys, z, zmin, zmax, colorscale: HEAT_SCALE, showscale, name: title,
+    type: "heatmap", x: xs, y: ys, z, zmin, zmax, colorscale, showscale: showscale && !categorical, name: title,
     xaxis: `x${axis}`, yaxis: `y${axis}`,
     colorbar: { title: { text: name, side: "right" }, thickness: 14 },
     hovertemplate: `${sweep.param} %{x}, ${sweep.param2} %{y}: ${name} %{z:.4g}<extra>${title}</extra>`,
@@ -83,6 +108,12 @@ export function sweepMapFigure(sweep, pair, current = [null, null]) {
     { type: "scatter", mode: "markers", name: "misses the optimum", x: missed.map((p) => p.value), y: missed.map((p) => p.value2),
       marker: { symbol: "x", size: 9, color: "#d62728" }, xaxis: "x", yaxis: "y" },
   ];
+  if (categorical) {
+    // the legend of the outcomes' colours: a square per distinct return, drawn nowhere on the axes
+    outcomes.forEach((v, i) => data.push({ type: "scatter", mode: "markers", name: `${name} ${fmt(v)}`, x: [null], y: [null],
+      marker: { symbol: "square", size: 12, color: OUTCOME_COLOURS[i], line: { width: 0.5, color: "#6b7280" } },
+      legendgroup: "outcomes", hoverinfo: "skip", xaxis: "x", yaxis: "y" }));
+  }
   if (current.every((v) => v !== null && v !== undefined)) {
     for (const axis of ["", "2"]) {
       data.push({ type: "scatter", mode: "markers", name: "current", showlegend: axis === "", x: [current[0]], y: [current[1]],
@@ -93,7 +124,8 @@ export function sweepMapFigure(sweep, pair, current = [null, null]) {
     title: { text: `Return on ${name} over (${sweep.param}, ${sweep.param2}) at state (${sweep.state.join(", ")}), t = ${sweep.t}`,
       x: 0.02, font: { size: 14 } },
     height: 460,
-    legend: { orientation: "h", y: -0.18 },
+    // the outcomes' legend is a column beside the maps (a row under them would cover the axis titles)
+    legend: categorical ? { orientation: "v", x: 1.02, xanchor: "left", y: 1, yanchor: "top" } : { orientation: "h", y: -0.18 },
     xaxis: { domain: [0, 0.44], title: { text: `${sweep.param} (greedy rollout)` } },
     yaxis: { title: { text: sweep.param2 } },
     xaxis2: { domain: [0.52, 0.96], title: { text: `${sweep.param} (exact optimum)` } },

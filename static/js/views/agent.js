@@ -13,7 +13,9 @@ export function mountAgent(store, actions) {
     if (!a) return;
     const select = $("learner-select");
     const learners = a.learners || [];
-    select.replaceChildren(option("", "auto (trained, nearest, or re-scalarised)", learner === null));
+    // a learner picked scores with its own utility (actions.setLearner); auto keeps the utility shown
+    select.replaceChildren(option("", "auto: the utility shown (trained, nearest, or re-scalarised)", learner === null));
+    select.title = "a learner scores with its own utility, which the utility field then shows; auto answers the utility shown";
     for (const l of learners) select.append(option(String(l.index), `#${l.index}  ${l.spec}`, learner === l.index));
     select.disabled = learners.length <= 1 && learner === null;
     if (changed.has("agentInfo")) {

@@ -1,7 +1,7 @@
 // Small DOM helpers the views share: element lookup, <option>s, drawing a plotly figure, the PNG/SVG
 // buttons of a plot, and the ready signal every panel publishes.
 /* global Plotly */
-import { downloadPlot, safeName } from "../download.js";
+import { downloadPlot } from "../download.js";
 
 export const $ = (id) => document.getElementById(id);
 
@@ -59,7 +59,7 @@ export function drawn(element, rev, work = null) {
   });
 }
 
-/** PNG/SVG buttons for a plot; name() gives the file name, scale() the PNG scale; onError(error). */
+/** PNG/SVG buttons for a plot; name() gives the file name (download.js exportName), scale() the PNG scale; onError(error). */
 export function plotButtons(container, plotDiv, { name, scale, onError }) {
   container.replaceChildren();
   for (const format of ["png", "svg"]) {
@@ -71,7 +71,7 @@ export function plotButtons(container, plotDiv, { name, scale, onError }) {
     b.addEventListener("click", (e) => {
       e.stopPropagation();
       const target = typeof plotDiv === "string" ? $(plotDiv) : plotDiv;
-      downloadPlot(target, format, { scale: scale(), filename: safeName(name()) }).catch(onError);
+      downloadPlot(target, format, { scale: scale(), filename: name() }).catch(onError);
     });
     container.append(b);
   }

@@ -1,14 +1,20 @@
 // "Joint return distribution per action" (#heatmaps): one heatmap card per action on one colour scale,
-// the utility's contours and the true distribution as toggled; click a card to choose its action.
-import { heatmapFigure, jointMax, massBox, withTruth } from "../plots/index.js";
+// where the mass is or over the full support, linear or log, the utility's level sets and the true
+// distribution as toggled; click a card (or Enter / Space on it) to choose its action.
+import { fmt, heatmapFigure, massScale, shownBox } from "../plots/index.js";
 import { $, plotButtons, purge, react, drawn } from "./dom.js";
+import { exportName } from "../download.js";
+
+/** The next task: the cards are drawn one a task, so that no task holds the page for long. */
+const nextTask = () => new Promise((resolve) => setTimeout(resolve, 0));
 
 export function mountHeatmaps(store, actions) {
   const container = $("heatmaps");
 
   function filename(a) {
-    const { agentInfo, state, dist } = store.get();
-    return `${agentInfo.id}-${state}-${dist.action_names[a]}-${dist.objective_names[dist.pair[0]]}-${dist.objective_names[dist.pair[1]]}`;
+    const s = store.get();
+    const { dist } = s;
+    return exportName(s, `heatmap-${dist.action_names[a]}-${dist.objective_names[dist.pair[0]]}-${dist.objective_names[dist.pair[1]]}`);
   }
 
   function cards(n) {
@@ -28,38 +34,65 @@ export function mountHeatmaps(store, actions) {
       plotButtons(buttons, plot, { name: () => filename(a), scale: () => store.get("pngScale"),
         onError: (error) => actions.showError(error, "export") });
       card.append(plot, buttons);
+      card.tabIndex = 0;
+      card.setAttribute("role", "button");
       card.addEventListener("click", () => actions.chooseAction(a));
+      card.addEventListener("keydown", (e) => {
+        if (e.target !== card || (e.key !== "Enter" && e.key !== " ")) return;
+        e.preventDefault(); // Space would scroll the page
+        actions.chooseAction(a);
+      });
       container.append(card);
     }
   }
 
-  store.subscribe(["dist", "contours", "truth"], ({ dist, agentInfo, contours, truth, action }, _changed, rev) => {
+  let latest = 0; // the store revision the cards are drawn for; an older drawing stops at its next card
+  store.subscribe(["dist", "contours", "truth", "heatmap"], ({ dist, agentInfo, contours, truth, heatmap, action }, _changed, rev) => {
     if (!dist || dist.agent !== agentInfo?.id || dist.error) return null;
-    const zmax = jointMax(dist.actions);
-    const box = truth ? withTruth(massBox(dist.actions), dist) : massBox(dist.actions);
+    latest = rev;
+    const scale = massScale(dist.actions, { log: Boolean(heatmap?.log) });
+    const box = shownBox(dist, { scale, full: Boolean(heatmap?.full), truth: Boolean(truth) });
     cards(dist.actions.length);
-    const draws = dist.actions.map((a, k) => {
+    dist.actions.forEach((a, k) => {
       const card = container.children[k];
       card.classList.toggle("greedy", k === dist.greedy_action);
       card.classList.toggle("illegal", a.legal === false);
       card.classList.toggle("chosen", k === action);
-      return react(card.querySelector(".heatmap-plot"), heatmapFigure(dist, k, { zmax, box, contours: contours !== false, truth: Boolean(truth) }));
+      card.setAttribute("aria-label", `choose ${a.name}${a.legal === false ? " (illegal)" : ""}: E[u] = ${fmt(a.expected_utility)}` +
+        (k === dist.greedy_action ? ", the greedy action" : ""));
+      card.setAttribute("aria-pressed", String(k === action));
     });
-    return drawn(container, rev, draws);
+    const draw = async () => {
+      for (let k = 0; k < dist.actions.length; k++) {
+        await nextTask();
+        if (latest !== rev) return; // a newer drawing owns the cards
+        await react(container.children[k].querySelector(".heatmap-plot"),
+          heatmapFigure(dist, k, { scale, box, contours: contours !== false, truth: Boolean(truth) }));
+      }
+    };
+    return drawn(container, rev, draw());
   });
 
   store.subscribe(["action"], ({ action }) => {
-    for (const card of container.children) card.classList.toggle("chosen", Number(card.dataset.action) === action);
+    for (const card of container.children) {
+      card.classList.toggle("chosen", Number(card.dataset.action) === action);
+      card.setAttribute("aria-pressed", String(Number(card.dataset.action) === action));
+    }
   });
 
   // the card's toggles: how the heatmaps are drawn (as the link says from the start)
-  const showToggles = ({ contours, truth }) => {
+  const showToggles = ({ contours, truth, heatmap }) => {
     $("utility-contours").checked = contours !== false;
     $("truth").checked = Boolean(truth);
+    $("heatmap-full").checked = Boolean(heatmap?.full);
+    $("heatmap-log").checked = Boolean(heatmap?.log);
   };
   showToggles(store.get());
-  store.subscribe(["contours", "truth"], showToggles);
+  store.subscribe(["contours", "truth", "heatmap"], showToggles);
   for (const [id, key] of [["utility-contours", "contours"], ["truth", "truth"]]) {
     $(id).addEventListener("change", () => actions.setToggle(key, $(id).checked));
+  }
+  for (const [id, flag] of [["heatmap-full", "full"], ["heatmap-log", "log"]]) {
+    $(id).addEventListener("change", () => actions.setToggle("heatmap", { ...store.get("heatmap"), [flag]: $(id).checked }));
   }
 }

@@ -1,6 +1,6 @@
 // The policy bar under the environment (#policy-map, #policy-csv, #policy-summary): the toggle, the
 // summary of POST /policy and its CSV. The marks themselves are drawn by the environment view.
-import { downloadBlob, safeName } from "../download.js";
+import { downloadBlob, exportName } from "../download.js";
 import { fmt, policyCsv } from "../plots/index.js";
 import { $ } from "./dom.js";
 
@@ -34,10 +34,10 @@ export function mountPolicy(store, actions) {
   $("policy-map").checked = Boolean(store.get("policy"));
   $("policy-map").addEventListener("change", () => actions.setPolicy($("policy-map").checked));
   $("policy-csv").addEventListener("click", () => {
-    const { policyMap, agentInfo } = store.get();
-    const map = policyMap?.map;
+    const s = store.get();
+    const map = s.policyMap?.map;
     if (!map) return;
-    const name = safeName(`${agentInfo.id}-policy-${map.utility_spec}`);
+    const name = exportName(s, "policy", { learner: map.learner, utility: map.utility_spec });
     downloadBlob(new Blob([policyCsv(map)], { type: "text/csv" }), `${name}.csv`);
   });
 }

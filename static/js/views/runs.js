@@ -1,6 +1,7 @@
 // Training and loading (#train-panel, #load-panel) and the run's live learning curve (#curve-card).
 // The form offers what GET /api/environments lists: no environment is named here.
 import { learningCurveFigure } from "../plots/index.js";
+import { exportName } from "../download.js";
 import { $, drawn, option, plotButtons, react } from "./dom.js";
 
 /** The chosen environment's controls: its maps (if any), its objectives (if a subset may be kept), a utility. */
@@ -106,6 +107,6 @@ export function mountRuns(store, actions) {
     actions.loadCheckpoint($("load-path").value.trim());
   });
   plotButtons(document.querySelector('.plot-buttons[data-for="curve-plot"]'), curve, {
-    name: () => `${store.get("agentInfo")?.id || "mocdqn"}-curve`, scale: () => store.get("pngScale"),
+    name: () => exportName(store.get(), `curve-run-${store.get("run")?.id ?? "none"}`), scale: () => store.get("pngScale"),
     onError: (error) => actions.showError(error, "export") });
 }

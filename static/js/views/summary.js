@@ -1,8 +1,12 @@
-// "Decision at this state" (.summary-card): who answered, caveats, the table of actions (click a row to
-// choose the action), the greedy action and rollout, the oracle's optimum and the verdict.
+// "Decision at this state" (.summary-card): who answered, caveats, the table of actions (click a row, or
+// focus it and press Enter or Space, to choose the action), the greedy action and rollout, the oracle's
+// optimum and the verdict. An undefined E[u] is explained in its cell, and no greedy action, rollout or
+// verdict is claimed from it. Also mounts the stale marks of every panel drawn from the answer (stale.js),
+// whose banner is this card's.
 import { optimumPath, pathFromSteps } from "../envview.js";
 import { fmt, fmtVector } from "../plots/index.js";
 import { $ } from "./dom.js";
+import { mountStale } from "./stale.js";
 import { answeredByText, learnerSpecOf } from "./text.js";
 
 /** "(0, 0) → (1, 0) ×3 → …": repeated states (bumping into a wall) run-length encoded, long paths elided. */
@@ -20,8 +24,27 @@ function pathText(ids, steps, stateById) {
   return `${parts.join(" → ")} (${steps} step${steps === 1 ? "" : "s"})`;
 }
 
+/** The E[u] cell: the value, or why it is undefined (the API's explanation; its region in short). */
+function utilityCell(td, action) {
+  if (action.legal === false) {
+    td.textContent = "–";
+  } else if (action.undefined) {
+    const u = action.undefined;
+    td.textContent = u.where ? `undefined: ${u.where}, p = ${fmt(u.mass, 3)}` : "undefined (overflow)";
+    td.title = u.text;
+    td.className = "undefined-utility";
+    td.dataset.undefined = u.text;
+  } else {
+    td.textContent = fmt(action.expected_utility);
+  }
+}
+
 export function mountSummary(store, actions) {
   const card = $("actions-table").closest(".card");
+  const banner = Object.assign(document.createElement("p"), { id: "stale-banner", className: "stale-banner", hidden: true });
+  banner.setAttribute("role", "status");
+  card.querySelector(".card-head").after(banner);
+  mountStale(store);
 
   function render(s) {
     const { decision: dist, states, stateById, agentInfo } = s;
@@ -50,6 +73,8 @@ export function mountSummary(store, actions) {
       return `${fmt(th.learned[a], 3)}${truth === null || truth === undefined ? "" : ` (${fmt(truth, 3)})`}`;
     };
     const tbody = $("actions-table").querySelector("tbody");
+    // a row with the keyboard focus keeps it across the redraw (a new answer replaces the rows)
+    const focused = tbody.contains(document.activeElement) ? document.activeElement.dataset.action : null;
     tbody.replaceChildren();
     dist.actions.forEach((action, a) => {
       const tr = document.createElement("tr");
@@ -57,30 +82,45 @@ export function mountSummary(store, actions) {
       if (a === dist.greedy_action) tr.classList.add("greedy");
       if (action.legal === false) tr.classList.add("illegal");
       if (a === s.action) tr.classList.add("chosen");
-      const cells = [action.name, action.legal === false ? "illegal" : fmtVector(action.expected_return),
-        action.legal === false ? "–" : fmt(action.expected_utility), ...thresholds.map((th) => odds(th, a))];
+      const cells = [action.name, action.legal === false ? "illegal" : fmtVector(action.expected_return), null,
+        ...thresholds.map((th) => odds(th, a))];
       for (const text of cells) {
         const td = document.createElement("td");
-        td.textContent = text;
+        if (text === null) utilityCell(td, action);
+        else td.textContent = text;
         tr.append(td);
       }
+      // reachable by keyboard: Tab to a row, Enter or Space chooses its action
+      tr.tabIndex = 0;
       tr.addEventListener("click", () => actions.chooseAction(a));
+      tr.addEventListener("keydown", (e) => {
+        if (e.key !== "Enter" && e.key !== " ") return;
+        e.preventDefault(); // Space would scroll the page
+        actions.chooseAction(a);
+      });
       tbody.append(tr);
+      if (focused === String(a)) tr.focus({ preventScroll: true });
     });
+    const undefinedEverywhere = !dist.terminal && (dist.greedy_action === null || dist.greedy_action === undefined);
 
     const greedy = $("greedy-action");
     greedy.textContent = dist.terminal
       ? `none: terminal state (the learned values here are never used)`
-      : `${dist.action_names[dist.greedy_action]} (action ${dist.greedy_action})`;
-    greedy.dataset.action = String(dist.greedy_action);
+      : undefinedEverywhere
+        ? `none: ${dist.greedy_undefined || "no legal action has a defined E[u] here"}`
+        : `${dist.action_names[dist.greedy_action]} (action ${dist.greedy_action})`;
+    greedy.dataset.action = String(dist.greedy_action ?? "");
+    greedy.dataset.undefined = undefinedEverywhere ? "true" : "false";
 
     const greedyIds = pathFromSteps(states.layout, dist.rollout?.steps || [], agentInfo.action_names);
     const optimumIds = optimumPath(states.layout, dist.optimum, agentInfo.action_names);
     const names = dist.objective_names;
     const rollout = dist.rollout || {};
     const greedyPath = $("greedy-path");
-    greedyPath.textContent = `${pathText(greedyIds, (rollout.steps || []).length, stateById)}; return ${fmtVector(rollout.return)} ` +
-      `(${names.join(", ")}), u = ${fmt(rollout.utility)}`;
+    greedyPath.textContent = rollout.undefined && !(rollout.steps || []).length
+      ? `none: ${rollout.undefined}` // no rollout is claimed as the greedy one
+      : `${pathText(greedyIds, (rollout.steps || []).length, stateById)}; return ${fmtVector(rollout.return)} ` +
+        `(${names.join(", ")}), u = ${fmt(rollout.utility)}`;
     greedyPath.dataset.path = greedyIds.join(" ");
     greedyPath.dataset.actions = (rollout.steps || []).map((step) => step.action).join(",");
     const optimum = dist.optimum || {};
@@ -102,7 +142,13 @@ export function mountSummary(store, actions) {
     const stochastic = (states.layout.edges || []).some((e) => e.prob !== undefined && e.prob < 1);
     const outcome = stochastic && Number.isFinite(rollout.utility) && rollout.utility !== policyValue
       ? ` (the path drawn is the most probable outcome, u = ${fmt(rollout.utility)})` : "";
-    if (dist.attains === null || dist.attains === undefined || !Number.isFinite(policyValue)) {
+    if (dist.greedy_undefined) {
+      // no verdict drawn from an undefined E[u]: say so plainly
+      attains.textContent = undefinedEverywhere
+        ? "No verdict: the utility is undefined here, so there is no greedy policy to compare with the optimum."
+        : `No verdict: the utility is undefined further on (${dist.greedy_undefined}).`;
+      attains.className = "verdict-undefined";
+    } else if (dist.attains === null || dist.attains === undefined || !Number.isFinite(policyValue)) {
       attains.textContent = "–";
       attains.className = "";
     } else if (dist.attains) {

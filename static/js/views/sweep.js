@@ -1,7 +1,7 @@
 // "Parameter sweep" (#sweep-card): the form (which parameter(s), from, to, how many values), the plot of
 // POST /sweep (a line over one parameter, a map over two), its summary (stale once the view moved on),
 // and its CSV.
-import { downloadBlob, safeName } from "../download.js";
+import { downloadBlob, exportName } from "../download.js";
 import { sweepCsv, sweepFigure, sweepMapFigure } from "../plots/index.js";
 import { sweepKey, sweepParams } from "../sweepspec.js";
 import { $, drawn, option, plotButtons, purge, react } from "./dom.js";
@@ -100,6 +100,15 @@ export function mountSweep(store, actions) {
   store.subscribe(["sweepResult", "pair", "utilityParsed", "agent", "state", "accrued", "t", "learner"], (s, _changed, rev) =>
     s.agentInfo ? renderResult(s, rev) : null);
 
+  // the sweep's files are named after the decision point it was asked at, which may no longer be the view's
+  function sweepName() {
+    const result = store.get("sweepResult");
+    if (!result) return exportName(store.get(), "sweep");
+    const { sweep, param, param2 } = result;
+    return exportName(store.get(), `sweep-${param2 ? `${param}-${param2}` : param}`,
+      { state: sweep.state, t: sweep.t, accrued: sweep.accrued, utility: sweep.utility_spec });
+  }
+
   $("sweep-form").addEventListener("submit", (event) => {
     event.preventDefault();
     const param2 = $("sweep-param2").value || null;
@@ -110,13 +119,11 @@ export function mountSweep(store, actions) {
   $("sweep-param").addEventListener("change", renderControls);
   $("sweep-param2").addEventListener("change", renderControls);
   $("sweep-csv").addEventListener("click", () => {
-    const { sweepResult: result, agentInfo, state } = store.get();
+    const result = store.get("sweepResult");
     if (!result) return;
-    const params = result.param2 ? `${result.param}-${result.param2}` : result.param;
-    const name = safeName(`${agentInfo.id}-${state}-sweep-${params}`);
-    downloadBlob(new Blob([sweepCsv(result.sweep)], { type: "text/csv" }), `${name}.csv`);
+    downloadBlob(new Blob([sweepCsv(result.sweep)], { type: "text/csv" }), `${sweepName()}.csv`);
   });
   plotButtons(document.querySelector('.plot-buttons[data-for="sweep-plot"]'), plot, {
-    name: () => `${store.get("agentInfo")?.id || "mocdqn"}-sweep`, scale: () => store.get("pngScale"),
+    name: sweepName, scale: () => store.get("pngScale"),
     onError: (error) => actions.showError(error, "export") });
 }

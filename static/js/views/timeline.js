@@ -2,7 +2,8 @@
 // a slider to scrub the snapshots (GET /timeline).
 import { stateKey } from "../envview.js";
 import { compositeFigure, distributionFromSnapshot, massBox, timelineFigure } from "../plots/index.js";
-import { $, drawn, react } from "./dom.js";
+import { exportName } from "../download.js";
+import { $, drawn, plotButtons, react } from "./dom.js";
 
 export function mountTimeline(store, actions) {
   const card = $("timeline-card");
@@ -40,4 +41,18 @@ export function mountTimeline(store, actions) {
   });
 
   slider.addEventListener("input", () => actions.setTimelineIndex(Number(slider.value)));
+
+  // named after the decision point, learner and utility the snapshots hold, not the ones the page shows
+  function name(panel) {
+    const s = store.get();
+    const tl = s.timeline;
+    if (!tl) return exportName(s, panel);
+    const index = Math.min(Math.max(0, s.timelineIndex), tl.snapshots.length - 1);
+    const which = panel === "timeline" ? `timeline-${tl.snapshots[index].steps}steps` : "timeline-eu";
+    return exportName(s, which, { state: tl.state, t: tl.t, accrued: tl.accrued, learner: tl.learner, utility: tl.utility_spec });
+  }
+  for (const [id, panel] of [["timeline-heatmaps", "timeline"], ["timeline-plot", "timeline-eu"]]) {
+    plotButtons(document.querySelector(`.plot-buttons[data-for="${id}"]`), id, { name: () => name(panel),
+      scale: () => store.get("pngScale"), onError: (error) => actions.showError(error, "export") });
+  }
 }

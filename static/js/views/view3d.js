@@ -78,7 +78,7 @@ export function mountView3d(store, actions) {
   store.subscribe(["dist", "decision", "action", "use3d"], (s, changed, rev) => {
     const { dist, agentInfo, use3d } = s;
     if (!dist || dist.agent !== agentInfo?.id || !use3d) return null;
-    const action = s.action ?? dist.greedy_action;
+    const action = s.action ?? dist.greedy_action ?? 0; // no greedy action (an undefined E[u]): the first
     if (use3d === "viser") {
       // the scene shows every objective: the pair shown (dist alone changing) does not change it
       if (!changed.has("decision") && !changed.has("action") && !changed.has("use3d")) return null;

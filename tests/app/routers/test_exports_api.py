@@ -15,7 +15,9 @@ def test_json_export_equals_distribution(client):
     assert json.loads(r.content) == shown
     cd = r.headers["content-disposition"]
     assert cd.startswith("attachment;")
-    assert 'filename="dst-deadlines_state-0-1_t1_dst-debt_debt=20_deadline=17.5' in cd and cd.endswith('.json"')
+    # the page's scheme (static/js/download.js exportName): agent, learner (it has several), state, t, accrued, utility, panel
+    prefix = f'filename="dst-deadlines_learner-{shown["learner"]}_state-0-1_t1_acc-0--1_dst-debt_debt=20,deadline=17.5'
+    assert prefix in cd and cd.endswith('_distribution.json"')
 
 
 def test_csv_export_rows(client):
