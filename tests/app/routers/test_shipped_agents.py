@@ -11,9 +11,9 @@ from fastapi.testclient import TestClient
 from app.settings import REPO, Settings
 
 #: measured on the shipped checkpoints (deterministic: fixed weights, an exact walk per utility)
-#: 6 of 80 (600k steps): debt 19.5 at deadlines 10.5, 12.5 and debt 23.5 at 18.5..24.5, each debt inside the
-#: atom interval of a treasure (19.6 on atoms 19 and 20, 23.7 on 23 and 24), which the grid cannot resolve
-SHIPPED_DST_CONDITIONED_MISSES = 6
+#: 0 of 80 (500k steps, one atom per treasure: a debt between two unit atoms, 19.5 against treasure 19.6, is
+#: resolved exactly; the agent on unit atoms missed 6 of these 80, all such debts)
+SHIPPED_DST_CONDITIONED_MISSES = 0
 SHIPPED_FT_CONDITIONED_MISSES = 1      # weighted:w=0.55,0.45 at 0.984 of its optimum (150k steps)
 
 SHIPPED = ["toy-product", "dst-deadlines", "fruit-tree-3-product", "fruit-tree-2-table1", "dst-conditioned",
