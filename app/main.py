@@ -25,6 +25,7 @@ from .services.decision import DistributionService
 from .services.registry import Registry
 from .services.runs import RunManager
 from .services.viser_scene import Scene
+from .services.warmup import Warmup
 from .settings import Settings
 
 PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
@@ -124,7 +125,12 @@ def create_app(settings: Settings | None = None, *, viser_server=None) -> FastAP
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         registry.scan_shipped()
+        # in the background, not delaying start-up: plotly.js compressed and each shipped agent's default
+        # view computed, so that the first page load finds them ready (services/warmup.py)
+        warmup = app.state.warmup = Warmup(registry, app.state.distributions, before=_plotly_gzip) if settings.warm_up else None
         yield
+        if warmup is not None:
+            warmup.stop()
         run_manager.shutdown()
 
     app = FastAPI(title="mocdqn dashboard", version=mocdqn.__version__, docs_url=None, redoc_url=None,

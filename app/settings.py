@@ -24,3 +24,5 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(1_000_000, ge=1024, description="request bodies above this get 413")
     max_steps: int = Field(2_000_000, ge=1, description="largest training budget a run may ask for")
     cors_origins: list[str] = Field(default_factory=list, description="CORS allowed origins; empty: CORS off")
+    warm_up: bool = Field(True, description="at start, compute the page's default view in the background (the "
+                                            "first page load then finds it in the caches)")

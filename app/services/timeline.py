@@ -10,7 +10,7 @@ from mocdqn.learn.agent import UNDEFINED_ACTION, greedy_actions
 from mocdqn.utilities import UtilityError
 
 from ..errors import from_library
-from .decision import PROB_DECIMALS, _finite
+from .decision import _finite
 from .errors import Invalid, NotFound
 from .registry import TIMELINE_NAME, AgentEntry
 
@@ -25,6 +25,19 @@ def parse_pair(text: str | None, d: int) -> tuple[int, int]:
     if len(pair) != 2 or pair[0] == pair[1] or not all(0 <= o < d for o in pair):
         raise Invalid("objectives", f"objectives: two different indices in 0..{d - 1}, got {text!r}")
     return pair[0], pair[1]
+
+
+#: Decimals of a snapshot's cell probabilities: 1e-6 is far below what the page draws (a cell counts as
+#: holding mass from 1e-3 of the peak), and fewer digits and cells keep the answer small (41 snapshots
+#: of 4 actions on a 39 x 26 grid: 980 KB dense at 10 decimals, about 150 KB sparse at 6).
+TIMELINE_DECIMALS = 6
+
+
+def sparse_cells(joint: np.ndarray) -> dict:
+    """The cells holding mass of a flattened joint ([cells], row-major over the axes):
+    {"index": [k], "p": [P]}, the other cells 0."""
+    index = np.flatnonzero(joint)
+    return {"index": index.tolist(), "p": joint[index].tolist()}
 
 
 def timeline(entry: AgentEntry, objectives: str | None, learner: int, utility: str | None = None) -> dict:
@@ -62,7 +75,8 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int, utility: s
         u = scorer(torch.as_tensor(returns)).double().numpy()  # [K]
     legal = task.legal_actions(np.asarray(task.observation(state))[None])[0]
     i, j = pair
-    joints = np.round(support.marginal(probs, [i] if i == j else [i, j]), PROB_DECIMALS)
+    joints = np.round(support.marginal(probs, [i] if i == j else [i, j]), TIMELINE_DECIMALS)
+    joints = joints.reshape(*joints.shape[:2], -1)                             # [S, A, cells], row-major over the axes
     snapshots = []
     for s in range(probs.shape[0]):
         eu = probs[s] @ u
@@ -71,8 +85,7 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int, utility: s
         greedy = int(greedy_actions(torch.as_tensor(np.where(legal, eu, -np.inf))))
         snapshots.append({
             "steps": int(tl.steps[s]),
-            "actions": [{"joint": (joints[s, a][:, None] if i == j else joints[s, a]).tolist(),
-                         "expected_return": er[a].tolist(), "expected_utility": _finite(eu[a])}
+            "actions": [{"mass": sparse_cells(joints[s, a]), "expected_return": er[a].tolist(), "expected_utility": _finite(eu[a])}
                         for a in range(probs.shape[1])],
             "greedy_action": None if greedy == UNDEFINED_ACTION else greedy,
         })

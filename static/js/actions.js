@@ -7,9 +7,12 @@ import { sweepKey, sweepParams, sweepValues } from "./sweepspec.js";
 const DEBOUNCE_MS = 150;
 // While a slider is dragged, an answer with a follow-up already on its way updates the cheap panels only;
 // the heatmaps and the composite (the `dist` key) get the latest answer once the previous drawing is done
-// and this long has passed since an answer was first held back (so a long drag still redraws them).
+// and this long has passed since an answer was first held back (so a long drag still redraws them): at the
+// moment that drawing finishes, or at the next answer's arrival.
 const DIST_HOLD_MS = 150;
 const INFO_MS = 6000;
+// The timeline is asked again (for another learner or utility) only once the view has stayed put this long.
+const TIMELINE_QUIET_MS = 500;
 
 /** Equal utilities ({name, params}); key order does not matter. */
 export function sameUtility(a, b) {
@@ -57,6 +60,7 @@ export function initialState(view) {
     drawnFor: null, // what `dist` was asked for: {agent, state, accrued, t, learner, utility} (views/stale.js compares)
     distError: null, // the latest /distribution request failed: {asked (as drawnFor), text}; null once another is asked
     decision: null, // decisionPart(dist), replaced only when it changed
+    settledDecision: null, // `decision` of the latest answer (not one overtaken by then): the marginals draw it
     compareDist: null,
     busy: false,
     ready: null, // request sequence of the distribution drawn, or "error"
@@ -84,6 +88,7 @@ export function createActions(store, api) {
   let messageId = 0;
   let typedTrial = null; // a typed spec not answered yet: {text, utility, utilitySpec} to go back to
   let timelineSeq = 0;
+  let timelineTimer = null; // asks the timeline again once the view has stayed put
   let sweepSeq = 0;
   let view3dSeq = 0;
   let closeRun = null;
@@ -211,8 +216,10 @@ export function createActions(store, api) {
     selectState(stateKey(target), { keepConditioning: keepView && known && store.get("accrued") !== null, keepAction: keepView && known,
       refresh: false });
     // The timeline after the first answer: it is scored with the utility that answer gives (asked before
-    // it, it would be asked again then, a second large download and drawing on every first load).
+    // it, it would be asked again then, a second large download and drawing on every first load); and
+    // once that answer is drawn, so that reading and drawing it does not come between the heatmap cards.
     await refresh();
+    await store.idle();
     if (store.get("agent") === id) loadTimeline();
   }
 
@@ -365,13 +372,17 @@ export function createActions(store, api) {
     const token = ++held.token;
     store.set(patch);
     store.idle().then(() => {
-      if (token === held.token) held.drawing = false;
+      if (token !== held.token) return;
+      held.drawing = false;
+      // an answer held back meanwhile, long enough: drawn now rather than at the next answer's arrival
+      if (held.patch && performance.now() - held.since >= DIST_HOLD_MS) setDist(held.patch);
     });
   }
 
   /** The answer held back, drawn after all: the latest request failed, and the panels must agree. */
   function releaseHeld() {
     if (held.patch) setDist(held.patch);
+    store.set({ settledDecision: store.get("decision") });
   }
 
   async function fetchDistribution() {
@@ -383,6 +394,7 @@ export function createActions(store, api) {
     const sent = s.utility;
     const asked = { agent: agentId, state: stateId, accrued: s.accrued, t: s.t ?? 0, learner: s.learner ?? null, utility: sent };
     store.set({ busy: true, distError: null });
+    clearTimeout(timelineTimer);
     const body = distributionBody(s);
     const comparePromise = s.compare ? fetchCompare(s, body) : Promise.resolve(null);
     let dist;
@@ -446,6 +458,7 @@ export function createActions(store, api) {
     const distPatch = { dist, compareDist: compare, drawnFor: asked };
     const latest = !superseded(seq);
     held.since ??= performance.now();
+    if (latest) patch.settledDecision = patch.decision ?? now.decision;
     store.set(patch);
     if (latest || (!held.drawing && performance.now() - held.since >= DIST_HOLD_MS)) setDist(distPatch);
     else held.patch = distPatch; // replaced by a newer answer, or drawn if the latest request fails
@@ -458,8 +471,15 @@ export function createActions(store, api) {
       store.set({ busy: false, ready: String(seq) });
       // The timeline scores its snapshots with the utility shown (it holds the start state's only: it says
       // so); asked once the panels are drawn, since its answer is large to read and draw.
+      // Once the view has stayed put for TIMELINE_QUIET_MS: not in the middle of a drag (a request sent
+      // meanwhile cancels it, and its own answer asks again).
       const tl = store.get().timeline;
-      if (tl && !sameTimelineAsk(timelineWanted(store.get()), tl.asked)) loadTimeline();
+      if (tl && !sameTimelineAsk(timelineWanted(store.get()), tl.asked)) {
+        clearTimeout(timelineTimer);
+        timelineTimer = setTimeout(() => {
+          if (!store.get("busy")) loadTimeline();
+        }, TIMELINE_QUIET_MS);
+      }
     });
   }
 

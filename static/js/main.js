@@ -21,20 +21,19 @@ import { mountSweep } from "./views/sweep.js";
 import { mountTimeline } from "./views/timeline.js";
 import { mountUtility } from "./views/utility.js";
 import { mountView3d } from "./views/view3d.js";
+import { plotlyReady } from "./views/dom.js";
 
 const store = createStore(initialState(viewFromQuery(window.location.search)));
 const actions = createActions(store, api);
 
-if (typeof Plotly === "undefined") {
-  mountMessages(store, actions);
-  actions.showMessage("plotly.js did not load from /vendor/plotly.min.js; the plots cannot be drawn");
-} else {
-  // The order is the order panels draw in within one change: the comparison's layout first (the plots
-  // beside it are drawn at their final width).
-  for (const mount of [mountMessages, mountStatus, mountCompare, mountAgent, mountConditioning, mountUtility, mountEnv, mountPolicy,
-    mountSummary, mountHeatmaps, mountMarginals, mountComposite, mountSweep, mountView3d, mountTimeline, mountRuns, mountExports]) {
-    mount(store, actions);
-  }
-  syncUrl(store);
-  actions.init();
+// plotly.js loads alongside (index.html: async): the start-up requests leave now, and the plots are drawn
+// once it is there (dom.js react waits for it).
+// The order is the order panels draw in within one change: the comparison's layout first (the plots
+// beside it are drawn at their final width).
+for (const mount of [mountMessages, mountStatus, mountCompare, mountAgent, mountConditioning, mountUtility, mountEnv, mountPolicy,
+  mountSummary, mountHeatmaps, mountMarginals, mountComposite, mountSweep, mountView3d, mountTimeline, mountRuns, mountExports]) {
+  mount(store, actions);
 }
+syncUrl(store);
+actions.init();
+plotlyReady.catch(() => actions.showMessage("plotly.js did not load from /vendor/plotly.min.js; the plots cannot be drawn"));

@@ -104,3 +104,27 @@ def test_cors_when_configured(settings):
         assert r.headers.get("access-control-allow-origin") == "http://localhost:5173"
         r = c.get("/healthz", headers={"Origin": "http://evil.example"})
         assert "access-control-allow-origin" not in r.headers
+
+
+def test_warm_up_computes_the_pages_default_view_in_the_background_and_changes_no_answer(tmp_path):
+    from app.main import create_app
+    from app.settings import REPO, Settings
+
+    body = {"state": [0, 0]}
+    answers = []
+    for warm_up in (True, False):
+        settings = Settings(agents_dir=REPO / "agents", checkpoints_dir=tmp_path / f"ckpt-{warm_up}", warm_up=warm_up)
+        with TestClient(create_app(settings)) as c:
+            service = c.app.state.distributions
+            if warm_up:
+                c.app.state.warmup.thread.join(120)
+                assert not c.app.state.warmup.thread.is_alive()
+                # the default agent's states listing and its default view's rollout are in the caches
+                assert len(service.listings) == 1 and len(service.rollouts) >= 1
+            else:
+                assert c.app.state.warmup is None and len(service.listings) == 0
+            r = c.post("/api/agents/dst-deadlines/distribution", json=body)
+            assert r.status_code == 200
+            answers.append(r.json())
+    keys = ("greedy_action", "actions", "rollout", "optimum")
+    assert [answers[0][k] for k in keys] == [answers[1][k] for k in keys]

@@ -68,6 +68,15 @@ def wait_rendered(page, selector: str, before: str | None) -> str:
     return rendered(page, selector)
 
 
+def wait_composite(page) -> str:
+    """Wait until the Figure 2 composite shows the latest revision: it is drawn lazily (once the latest
+    answer is drawn, at once when on screen, else when the page is idle), not within body[data-ready]."""
+    page.wait_for_function(
+        "() => { const el = document.getElementById('composite-plot');"
+        " return el.dataset.rendered !== undefined && el.dataset.pending === undefined; }", timeout=COMPUTE_MS)
+    return rendered(page, "#composite-plot")
+
+
 def wait_settled(page) -> None:
     """Wait until no panel is drawing (no data-pending anywhere): before a screenshot, say."""
     page.wait_for_function("() => document.querySelector('[data-pending]') === null", timeout=COMPUTE_MS)
@@ -178,6 +187,7 @@ def test_heatmap_per_action_with_labelled_axes_and_colour_bar(page, live_server)
     assert len(api["thresholds"]) == 2
     assert page.get_attribute("#answered-by", "data-answered-by") == api["answered_by"]
     assert page.locator("#marginals-plot .barlayer").count() == len(info["objectives"])
+    wait_composite(page)
     assert page.locator("#composite-plot .heatmaplayer image").count() == info["n_actions"]
     assert_no_console_errors(page)
 
@@ -890,7 +900,7 @@ def test_a_change_redraws_only_the_panels_that_depend_on_it(page, live_server):
     others = [".summary-card", "#marginals-plot", "#env-view"]
     before = {sel: rendered(page, sel) for sel in others}
     assert all(before.values()), before
-    heat, composite = rendered(page, "#heatmaps"), rendered(page, "#composite-plot")
+    heat, composite = rendered(page, "#heatmaps"), wait_composite(page)
     page.uncheck("#utility-contours")
     heat = wait_rendered(page, "#heatmaps", heat)
     composite = wait_rendered(page, "#composite-plot", composite)

@@ -20,6 +20,7 @@ from tests.browser.test_dashboard import (
     open_dashboard,
     rendered,
     shown_view,
+    wait_composite,
     wait_rendered,
     wait_update,
 )
@@ -123,6 +124,7 @@ def test_colour_scale_maps_zero_to_white_and_draws_no_gridlines(page, live_serve
         assert shades == sorted(shades, reverse=True), "sequential: darker with more mass"
         assert not heat["xgap"] and not heat["ygap"], "no white gridlines between the cells"
         assert heat["z"] == action["joint"]
+    wait_composite(page)
     composite = page.evaluate("() => document.getElementById('composite-plot').layout.coloraxis")
     assert composite["colorscale"][0] == [0, "#ffffff"] and composite["cmin"] == 0
     assert composite["cmax"] == pytest.approx(peak)
@@ -223,6 +225,7 @@ def test_log_and_full_support_toggles_change_the_colour_bar_and_the_ranges(page,
             for p, z in zip(row, zrow):
                 assert (z is None) if p < floor else z == pytest.approx(math.log10(p))
         assert heat["colorscale"][0][1] != "#ffffff", "white is zero's only"
+    wait_composite(page)
     composite = page.evaluate("() => document.getElementById('composite-plot').layout.coloraxis")
     assert composite["cmin"] == logged[0]["heat"]["zmin"] and composite["cmax"] == logged[0]["heat"]["zmax"]
     assert "heatmap=log" in page.url
@@ -238,6 +241,7 @@ def test_log_and_full_support_toggles_change_the_colour_bar_and_the_ranges(page,
     wait_update(page, None)
     assert page.is_checked("#heatmap-full") and page.is_checked("#heatmap-log")
     assert all(card["xrange"] == pytest.approx(full_x) and card["heat"]["colorbar"]["title"]["text"] == "P (log)" for card in cards(page))
+    wait_composite(page)
     composite_range = page.evaluate("() => document.getElementById('composite-plot').layout.xaxis.range")
     assert composite_range == pytest.approx(full_x)
 

@@ -21,6 +21,7 @@ from tests.browser.test_dashboard import (
     assert_no_console_errors,
     open_dashboard,
     shown_view,
+    wait_composite,
     wait_sweep,
     wait_update,
 )
@@ -72,6 +73,7 @@ def test_at_390_px_the_page_does_not_scroll_sideways_and_plots_fit(phone, live_s
     and the plots are drawn at their card's width."""
     for agent in (live_server.dst_agent, tree_agent(live_server)):
         open_agent(phone, live_server, agent)
+        wait_composite(phone)
         sizes = phone.evaluate("""() => ({
             scroll: document.documentElement.scrollWidth,
             plots: ['marginals-plot', 'composite-plot'].map((id) => {

@@ -25,11 +25,24 @@ export function timelineFigure(timeline, actionNames, current) {
 }
 
 /**
+ * A snapshot action's joint as rows x columns over the timeline's axes, from its cells holding mass
+ * (GET /timeline's `mass`: {index: [row * columns + column], p: [P]}; every other cell 0).
+ */
+export function snapshotJoint(mass, rows, columns) {
+  const joint = Array.from({ length: rows }, () => new Array(columns).fill(0));
+  mass.index.forEach((k, n) => {
+    joint[Math.floor(k / columns)][k % columns] = mass.p[n];
+  });
+  return joint;
+}
+
+/**
  * A timeline snapshot rendered through the same heatmap builders: a distribution-shaped object whose
  * actions carry the snapshot's joints (marginals are not part of a snapshot).
  */
 export function distributionFromSnapshot(dist, timeline, index) {
   const snapshot = timeline.snapshots[index];
+  const [rows, columns] = [timeline.axes[0].length, timeline.axes[1].length];
   return {
     ...dist,
     pair: timeline.pair,
@@ -37,7 +50,7 @@ export function distributionFromSnapshot(dist, timeline, index) {
     greedy_action: snapshot.greedy_action,
     actions: dist.actions.map((action, a) => ({
       ...action,
-      joint: snapshot.actions[a].joint,
+      joint: snapshotJoint(snapshot.actions[a].mass, rows, columns),
       expected_return: snapshot.actions[a].expected_return,
       expected_utility: snapshot.actions[a].expected_utility,
     })),

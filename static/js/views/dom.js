@@ -7,6 +7,25 @@ export const $ = (id) => document.getElementById(id);
 
 const PLOT_CONFIG = { displaylogo: false, responsive: true, modeBarButtonsToRemove: ["lasso2d", "select2d"] };
 
+/**
+ * Resolves once plotly.js has loaded. index.html loads it `async`: the page's modules run, and ask the API,
+ * while its 4.8 MB are fetched and compiled (before, a blocking <script> held everything back for seconds).
+ * Rejects when the script failed to load.
+ */
+export const plotlyReady = new Promise((resolve, reject) => {
+  if (typeof Plotly !== "undefined") {
+    resolve();
+    return;
+  }
+  const script = document.getElementById("plotly-js");
+  if (!script) {
+    reject(new Error("no <script id=\"plotly-js\"> in the page"));
+    return;
+  }
+  script.addEventListener("load", () => (typeof Plotly !== "undefined" ? resolve() : reject(new Error("plotly.js did not define Plotly"))));
+  script.addEventListener("error", () => reject(new Error("plotly.js did not load from /vendor/plotly.min.js")));
+});
+
 export function option(value, text, selected = false) {
   const o = document.createElement("option");
   o.value = value;
@@ -16,7 +35,7 @@ export function option(value, text, selected = false) {
 }
 
 /**
- * Draw a figure; resolves when plotly has drawn it. A figure sized for print (layout.width) is drawn to fit
+ * Draw a figure (once plotly.js is loaded); resolves when plotly has drawn it. A figure sized for print (layout.width) is drawn to fit
  * its card on screen; the print size is kept on the element for the PNG/SVG export.
  */
 export function react(target, figure) {
@@ -27,12 +46,13 @@ export function react(target, figure) {
     div.dataset.exportHeight = String(layout.height);
     delete layout.width;
   }
+  if (typeof Plotly === "undefined") return plotlyReady.then(() => Plotly.react(div, figure.data, layout, PLOT_CONFIG));
   return Plotly.react(div, figure.data, layout, PLOT_CONFIG);
 }
 
 export function purge(target) {
   const div = typeof target === "string" ? $(target) : target;
-  Plotly.purge(div);
+  if (typeof Plotly !== "undefined") Plotly.purge(div);
 }
 
 /**

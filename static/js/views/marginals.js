@@ -1,4 +1,7 @@
 // "Marginals" (#marginals-plot): every objective's marginal distribution, one bar series per action.
+// Drawn from the latest answer's decision only (`settledDecision`): during a drag `decision` follows every
+// answer, and a plotly chart is not one of the cheap panels (50-100 ms a drawing). The marginals do not
+// depend on the pair shown, so a new pair does not redraw them either.
 import { marginalsFigure } from "../plots/index.js";
 import { exportName } from "../download.js";
 import { $, drawn, plotButtons, react } from "./dom.js";
@@ -9,8 +12,8 @@ export function mountMarginals(store, actions) {
   plotButtons(buttons, plot, { name: () => exportName(store.get(), "marginals"), scale: () => store.get("pngScale"),
     onError: (error) => actions.showError(error, "export") });
 
-  store.subscribe(["decision"], ({ decision: dist, agentInfo }, _changed, rev) => {
-    if (!dist || dist.agent !== agentInfo?.id) return null;
-    return drawn(plot, rev, react(plot, marginalsFigure(dist)));
+  store.subscribe(["settledDecision"], ({ settledDecision: decision, agentInfo }, _changed, rev) => {
+    if (!decision || decision.agent !== agentInfo?.id) return null;
+    return drawn(plot, rev, react(plot, marginalsFigure(decision)));
   });
 }

@@ -5,6 +5,9 @@
 import { projectionsFigure, view3dFigure } from "../plots/index.js";
 import { $, drawn, react } from "./dom.js";
 
+const QUIET_MS = 500;
+const idle = (fn) => (window.requestIdleCallback ? window.requestIdleCallback(fn, { timeout: 2000 }) : setTimeout(fn, 0));
+
 function hasWebGL() {
   try {
     const canvas = document.createElement("canvas");
@@ -75,23 +78,54 @@ export function mountView3d(store, actions) {
     if (ready !== null && ready !== "error") observe?.();
   });
 
+  // The viser scene: asked for the latest answer only (not while a /distribution request is outstanding, so
+  // a drag posts one scene at its end, not one per answer: viser runs in the API's process), at once when
+  // the card is on screen (or within 300 px), else once the page has been quiet for QUIET_MS and is idle.
+  let sceneFor = null; // {decision, action}: the scene asked last
+  let sceneWanted = null; // {rev, decision, action}: the scene owed
+  let sceneTimer = null;
+  let visible = false;
+  function askScene() {
+    clearTimeout(sceneTimer);
+    sceneTimer = null;
+    if (!sceneWanted || store.get("busy")) return; // `busy` false calls again
+    const wanted = sceneWanted;
+    const post = () => {
+      if (sceneWanted !== wanted || store.get("busy")) return;
+      sceneWanted = null;
+      sceneFor = { decision: wanted.decision, action: wanted.action };
+      // Not part of the page's idle(): the scene is drawn by another server, in its own time.
+      const mark = String(wanted.rev);
+      container.dataset.pending = mark;
+      actions.drawViser().then((done) => {
+        if (container.dataset.pending !== mark) return; // a newer scene is on its way
+        delete container.dataset.pending;
+        if (done?.ok) {
+          container.dataset.rendered = mark;
+          container.dataset.action = String(wanted.action);
+        }
+      });
+    };
+    sceneTimer = visible ? setTimeout(post, 0) : setTimeout(() => idle(post), QUIET_MS);
+  }
+  new IntersectionObserver((entries) => {
+    visible = entries.some((e) => e.isIntersecting);
+    askScene();
+  }, { rootMargin: "300px" }).observe(container);
+  store.subscribe(["busy"], askScene);
+
   store.subscribe(["dist", "decision", "action", "use3d"], (s, changed, rev) => {
     const { dist, agentInfo, use3d } = s;
     if (!dist || dist.agent !== agentInfo?.id || !use3d) return null;
     const action = s.action ?? dist.greedy_action ?? 0; // no greedy action (an undefined E[u]): the first
     if (use3d === "viser") {
       // the scene shows every objective: the pair shown (dist alone changing) does not change it
-      if (!changed.has("decision") && !changed.has("action") && !changed.has("use3d")) return null;
-      // Not part of the page's idle(): the scene is drawn by another server, in its own time.
-      container.dataset.pending = String(rev);
-      actions.drawViser().then((done) => {
-        if (container.dataset.pending !== String(rev)) return; // a newer scene is on its way
-        delete container.dataset.pending;
-        if (done?.ok) {
-          container.dataset.rendered = String(rev);
-          container.dataset.action = String(action);
-        }
-      });
+      if (sceneFor && sceneFor.decision === s.decision && sceneFor.action === action) {
+        sceneWanted = null;
+        return null;
+      }
+      sceneWanted = { rev, decision: s.decision, action };
+      askScene();
       return null;
     }
     let draw;

@@ -21,7 +21,13 @@ def test_timeline_of_a_trained_agent(client, agents, app):
     probs = tl.probs[-1, 0].astype(np.float64)                 # [A, K]
     u = agent.utility(torch.as_tensor(agent.support.atoms)).numpy()
     assert [a["expected_utility"] for a in last["actions"]] == pytest.approx((probs @ u).tolist(), rel=1e-6)
-    assert np.allclose(last["actions"][1]["joint"], probs[1].reshape(12, 12))
+    # each action's joint as its cells holding mass, row-major over the pair's axes, at 6 decimals
+    assert [len(axis) for axis in body["axes"]] == [12, 12]
+    mass = last["actions"][1]["mass"]
+    joint = np.zeros(144)
+    joint[mass["index"]] = mass["p"]
+    assert np.allclose(joint.reshape(12, 12), probs[1].reshape(12, 12), rtol=0, atol=5e-7)
+    assert all(p > 0 for p in mass["p"]) and mass["index"] == sorted(mass["index"])
     assert last["greedy_action"] == 0 or probs[0] @ u <= probs[1] @ u   # s0: both legal, the better one
 
 
