@@ -16,7 +16,7 @@ and drives Debian's Chromium headless through Playwright, with the browser tests
                moves the slider to the latest due position only, as a browser coalesces the pointer moves
                it could not deliver. An input counts as shown when the heatmaps drawn are the answer to it
                or to a later input (the frame after #heatmaps' data-rendered: the answer drawn is told by
-               the joint array plotly was handed); its latency runs from its due time. "table" is the same
+               the joint array the cards drew); its latency runs from its due time. "table" is the same
                for the decision summary: the frame after the answer was read (the summary is drawn
                from it in that task, or showed an equal decision already). "longest task" is the longest
                main-thread task (PerformanceObserver 'longtask') from the first input until the page
@@ -71,7 +71,7 @@ BYTES_JS = """() => {
 }"""
 
 # Which input each /distribution request carries (the page reads the store when it sends, and an input
-# handler has updated the store by then), which answer plotly is handed for the heatmaps (by the identity
+# handler has updated the store by then), which answer the heatmap cards drew (by the identity
 # of its joint arrays), and when each panel has drawn.
 DRAG_JS = """
 async ({ param, values, interval }) => {
@@ -80,7 +80,7 @@ async ({ param, values, interval }) => {
   const drag = bench.drag = { due: [], applied: [], heat: [], table: [], requests: 0, inFlight: 0, maxInFlight: 0, end: null };
   let current = -1; // the latest input applied to the slider
   let parsed = -1; // the input of the latest /distribution answer parsed
-  let reacted = -1; // the input of the latest answer handed to plotly for the heatmaps
+  let reacted = -1; // the input of the latest answer the heatmap cards drew
   const sentBy = new WeakMap(); // Response -> input
   const jointOf = new WeakMap(); // an answer's first joint array -> input
   const shown = (list, input) => requestAnimationFrame(() => list.push([performance.now(), input]));
@@ -112,18 +112,18 @@ async ({ param, values, interval }) => {
     }
     return body;
   };
-  const react0 = Plotly.react;
-  Plotly.react = function (gd, data, ...rest) {
-    if (gd?.id === "heatmap-0") reacted = jointOf.get(data?.[0]?.z) ?? parsed;
-    return react0.call(this, gd, data, ...rest);
-  };
   const observer = new MutationObserver((records) => {
     for (const r of records) {
-      if (r.target.id === "heatmaps" && r.target.dataset.rendered !== undefined) shown(drag.heat, reacted);
+      if (r.target.id === "heatmaps" && r.target.dataset.rendered !== undefined) {
+        // the answer drawn: the card keeps the figure it drew (its first trace's z is the answer's joint array)
+        const z = document.getElementById("heatmap-0")?.data?.[0]?.z;
+        reacted = (z && jointOf.get(z)) ?? parsed;
+        shown(drag.heat, reacted);
+      }
     }
   });
   observer.observe(document.body, { subtree: true, attributes: true, attributeFilter: ["data-rendered"] });
-  bench.stopDrag = () => { observer.disconnect(); window.fetch = fetch0; Response.prototype.json = json0; Plotly.react = react0; };
+  bench.stopDrag = () => { observer.disconnect(); window.fetch = fetch0; Response.prototype.json = json0; };
 
   const t0 = performance.now() + 20;
   values.forEach((_, k) => drag.due.push(t0 + k * interval));

@@ -69,6 +69,11 @@ class Run:
     listeners: list = field(default_factory=list)      # [(event loop, asyncio.Event)] of the open event streams
 
     def info(self) -> dict:
+        # under the run's lock: a reader never sees half of one change (status "finished" before its agent_id)
+        with self.cond:
+            return self._info()
+
+    def _info(self) -> dict:
         return {"id": self.id, "status": self.status, "steps_done": self.steps_done, "steps_total": self.steps_total,
                 "evaluations": list(self.evaluations), "agent_id": self.agent_id, "error": self.error,
                 "created": self.created, "resumable": self.resumable,

@@ -5,11 +5,12 @@ import { stateKey } from "./envview.js";
 import { sweepKey, sweepParams, sweepValues } from "./sweepspec.js";
 
 const DEBOUNCE_MS = 150;
-// While a slider is dragged, an answer with a follow-up already on its way updates the cheap panels only;
-// the heatmaps and the composite (the `dist` key) get the latest answer once the previous drawing is done
-// and this long has passed since an answer was first held back (so a long drag still redraws them): at the
-// moment that drawing finishes, or at the next answer's arrival.
-const DIST_HOLD_MS = 150;
+// While a slider is dragged, an answer with a follow-up already on its way updates the cheap panels, and
+// the heatmaps and the composite (the `dist` key) too unless the previous drawing is still under way, or
+// an answer was first held back less than this long ago; a held answer is drawn the moment that drawing
+// finishes, or at the next answer's arrival. 0 since the heatmap cards are the page's own SVG (a few ms):
+// every answer is drawn (the composite, plotly, is never drawn while a request is outstanding).
+const DIST_HOLD_MS = 0;
 const INFO_MS = 6000;
 // The timeline is asked again (for another learner or utility) only once the view has stayed put this long.
 const TIMELINE_QUIET_MS = 500;

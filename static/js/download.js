@@ -21,6 +21,9 @@ export function downloadBlob(blob, filename) {
  * colours plotly resolved for it, and the file holds no image.
  */
 export function downloadPlot(graphDiv, format, { scale = 2, filename = "figure" } = {}) {
+  // a figure the page drew itself as SVG (views/svgfigure.js: the heatmap cards) is its own vector export
+  const own = graphDiv.dataset.renderer === "svg" ? graphDiv.querySelector("svg.svg-figure") : null;
+  if (own) return downloadSvg(own, format, { scale, filename });
   const layout = graphDiv.layout || {};
   // A print size set by the page (data-export-width) wins over the on-screen size.
   const width = Number(graphDiv.dataset.exportWidth) || layout.width || graphDiv.clientWidth || 700;

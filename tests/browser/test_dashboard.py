@@ -165,12 +165,14 @@ def test_heatmap_per_action_with_labelled_axes_and_colour_bar(page, live_server)
     assert cards.count() == info["n_actions"]
     for a in range(info["n_actions"]):
         card = cards.nth(a)
-        assert card.locator("svg.main-svg").count() >= 1
-        assert card.locator(".heatmaplayer image").count() == 1, "one heatmap trace drawn per action"
+        # the page's own SVG figure (views/svgfigure.js): cells as vector rectangles, no raster image
+        assert card.locator("svg.svg-figure").count() == 1
+        assert card.locator("svg.svg-figure .heatmap rect.cell").count() >= 1, "the action's cells with mass drawn"
+        assert card.locator("svg.svg-figure image").count() == 0
         assert card.locator(".xtitle").text_content() == f"return on {info['objectives'][1]}"
         assert card.locator(".ytitle").text_content() == f"return on {info['objectives'][0]}"
         assert card.locator(".colorbar").count() == 1
-        assert info["action_names"][a] in card.locator(".gtitle").text_content()
+        assert info["action_names"][a] in card.locator("svg.svg-figure .title").text_content()
 
     api = api_distribution(live_server, shown_view(page))
     greedy = api["greedy_action"]
@@ -650,7 +652,7 @@ def test_toy_graph_greys_the_illegal_action(page, live_server):
     illegal = legal.index(False)
     card = page.locator(f'#heatmaps .heatmap-card[data-action="{illegal}"]')
     assert "illegal" in card.get_attribute("class")
-    assert "(illegal)" in card.locator(".gtitle").text_content()
+    assert "(illegal)" in card.locator("svg.svg-figure .title").text_content()
     assert "illegal" in page.get_attribute(f'#actions-table tbody tr[data-action="{illegal}"]', "class")
     assert page.get_attribute("#greedy-action", "data-action") == str(legal.index(True))
     assert_no_console_errors(page)

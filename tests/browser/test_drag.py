@@ -1,5 +1,6 @@
-"""A dragged utility slider: the page asks at most one /distribution at a time, shows the cheap panels of
-every answer and the heatmaps of the latest, and ends on exactly the last position's answer.
+"""A dragged utility slider: the page asks at most one /distribution at a time, shows every answer (the
+summary, the paths and the heatmap cards; the plotly panels the latest only), and ends on exactly the last
+position's answer.
 
 Requests are counted in the page (its fetch wrapped before its scripts run): from the call to the answer's
 arrival. Where the order of answers matters, the test holds the requests (page.route) and lets them go
@@ -96,10 +97,11 @@ def assert_shows(page, server, deadline: float) -> None:
     assert float(page.input_value(NUMBER)) == deadline and float(page.input_value(SLIDER)) == deadline
 
 
-def test_an_answer_overtaken_by_an_edit_updates_the_table_and_the_latest_one_the_heatmaps(page, live_server):
+def test_an_answer_overtaken_by_an_edit_is_drawn_and_then_the_follow_up(page, live_server):
     """Requests held and let go one by one: an edit made while the first is on its way waits for it (one in
-    flight); the first answer, overtaken by then, redraws the decision summary but not the heatmaps; the
-    follow-up (the last position only) redraws both, and the page then shows exactly that position."""
+    flight); the first answer, overtaken by then, is drawn all the same, summary and heatmaps (the cards
+    are the page's own SVG, a few ms: every answer of a drag is shown); the follow-up (the last position
+    only) redraws both, and the page then shows exactly that position."""
     page.add_init_script(COUNT_REQUESTS_JS)
     token = open_dashboard(page, live_server)
     page.evaluate(WATCH_JS)
@@ -116,22 +118,25 @@ def test_an_answer_overtaken_by_an_edit_updates_the_table_and_the_latest_one_the
 
     held[0].continue_()
     pump_until(page, lambda: len(held) == 2, "the follow-up request")
-    page.wait_for_function("before => document.querySelector('.summary-card').dataset.rendered !== before",
-                           arg=summary, timeout=COMPUTE_MS)
+    page.wait_for_function("""([summary, heat]) => {
+        const cards = document.getElementById('heatmaps');
+        return document.querySelector('.summary-card').dataset.rendered !== summary &&
+            cards.dataset.rendered !== heat && cards.dataset.pending === undefined; }""", arg=[summary, heat], timeout=COMPUTE_MS)
     counts = requests(page)
     assert counts["started"] - started == 2 and counts["deadlines"][-2:] == [17, 12], counts
-    # the summary shows the first answer (deadline 17), the heatmaps still the one before the drag
+    # the summary and the heatmaps show the first answer (deadline 17), while the follow-up is on its way
     first = api_distribution(live_server, {**shown_view(page), "utility": "dst-debt:debt=20,deadline=17,fee=1,penalty=-100"})
     assert float(page.get_attribute("#optimum", "data-value")) == pytest.approx(first["optimum"]["value"])
     assert page.get_attribute("#greedy-action", "data-action") == str(first["greedy_action"])
-    assert rendered(page, "#heatmaps") == heat and page.get_attribute("#heatmaps", "data-pending") is None, \
-        "an answer already overtaken by a newer request must not redraw the heatmaps"
+    z = page.evaluate("() => [...document.querySelectorAll('#heatmaps .heatmap-plot')].map((p) => p.data[0].z)")
+    assert z == [a["joint"] for a in first["actions"]]
+    first_heat = rendered(page, "#heatmaps")
 
     held[1].continue_()
     wait_update(page, token)
-    assert rendered(page, "#heatmaps") != heat
+    assert rendered(page, "#heatmaps") not in (heat, first_heat)
     drawn = page.evaluate("window.__drawn")
-    assert len(drawn["summary"]) >= 2 and len(drawn["heatmaps"]) == 1, drawn
+    assert len(drawn["summary"]) >= 2 and len(drawn["heatmaps"]) == 2, drawn
     assert requests(page)["maxInFlight"] == 1
     assert_shows(page, live_server, 12)
     page.unroute("**/api/agents/*/distribution")

@@ -265,7 +265,7 @@ def test_svg_exports_of_a_card_and_of_figure_2_hold_no_raster_image(page, live_s
         card.locator('button[data-export="svg"]').click()
     svg = Path(download.value.path()).read_text()
     assert "<svg" in svg and "<image" not in svg
-    assert len(re.findall(r'class="js-fill"', svg)) >= 1, "the cells as filled vector shapes"
+    assert len(re.findall(r'<rect [^>]*fill="#(?!ffffff)[0-9a-f]{6}"', svg)) >= 1, "the cells as filled vector shapes"
     assert "return on" in svg and "u = -100 (floor)" in svg, "axis titles and the level sets' legend"
 
     with page.expect_download() as download:

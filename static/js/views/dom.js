@@ -7,24 +7,38 @@ export const $ = (id) => document.getElementById(id);
 
 const PLOT_CONFIG = { displaylogo: false, responsive: true, modeBarButtonsToRemove: ["lasso2d", "select2d"] };
 
+const PLOTLY_SRC = "/vendor/plotly.min.js";
+/** How long after the page's modules start plotly.js is run anyway, when no heatmap card has been drawn (ms). */
+const PLOTLY_FALLBACK_MS = 2500;
+let runPlotly = null;
+
 /**
- * Resolves once plotly.js has loaded. index.html loads it `async`: the page's modules run, and ask the API,
- * while its 4.8 MB are fetched and compiled (before, a blocking <script> held everything back for seconds).
- * Rejects when the script failed to load.
+ * Resolves once plotly.js has loaded. index.html only preloads it (fetched, not run): running its 4.8 MB
+ * takes 1 to 2 s of the main thread, which would hold back the first heatmaps (drawn without plotly, as
+ * SVG). startPlotly() runs it: the heatmap view calls it once its cards are drawn, and it runs anyway
+ * PLOTLY_FALLBACK_MS after start. Rejects when the script failed to load.
  */
 export const plotlyReady = new Promise((resolve, reject) => {
   if (typeof Plotly !== "undefined") {
     resolve();
     return;
   }
-  const script = document.getElementById("plotly-js");
-  if (!script) {
-    reject(new Error("no <script id=\"plotly-js\"> in the page"));
-    return;
-  }
-  script.addEventListener("load", () => (typeof Plotly !== "undefined" ? resolve() : reject(new Error("plotly.js did not define Plotly"))));
-  script.addEventListener("error", () => reject(new Error("plotly.js did not load from /vendor/plotly.min.js")));
+  runPlotly = () => {
+    runPlotly = null;
+    const script = document.createElement("script");
+    script.id = "plotly-js";
+    script.src = PLOTLY_SRC;
+    script.addEventListener("load", () => (typeof Plotly !== "undefined" ? resolve() : reject(new Error("plotly.js did not define Plotly"))));
+    script.addEventListener("error", () => reject(new Error(`plotly.js did not load from ${PLOTLY_SRC}`)));
+    document.head.append(script);
+  };
+  setTimeout(() => runPlotly?.(), PLOTLY_FALLBACK_MS);
 });
+
+/** Run plotly.js now (once; the first heatmaps are drawn, or a plot is asked for that cannot wait). */
+export function startPlotly() {
+  runPlotly?.();
+}
 
 export function option(value, text, selected = false) {
   const o = document.createElement("option");

@@ -2,11 +2,10 @@
 // where the mass is or over the full support, linear or log, the utility's level sets and the true
 // distribution as toggled; click a card (or Enter / Space on it) to choose its action.
 import { fmt, heatmapFigure, massScale, shownBox } from "../plots/index.js";
-import { $, plotButtons, purge, react, drawn } from "./dom.js";
+import { $, plotButtons, drawn, startPlotly } from "./dom.js";
+import { drawSvgFigure } from "./svgfigure.js";
 import { exportName } from "../download.js";
 
-/** The next task: the cards are drawn one a task, so that no task holds the page for long. */
-const nextTask = () => new Promise((resolve) => setTimeout(resolve, 0));
 
 export function mountHeatmaps(store, actions) {
   const container = $("heatmaps");
@@ -19,7 +18,6 @@ export function mountHeatmaps(store, actions) {
 
   function cards(n) {
     if (container.children.length === n) return;
-    for (const old of container.querySelectorAll(".js-plotly-plot")) purge(old);
     container.replaceChildren();
     container.style.gridTemplateColumns = `repeat(${n === 4 ? 2 : Math.min(n, 3)}, minmax(0, 1fr))`;
     for (let a = 0; a < n; a++) {
@@ -46,10 +44,8 @@ export function mountHeatmaps(store, actions) {
     }
   }
 
-  let latest = 0; // the store revision the cards are drawn for; an older drawing stops at its next card
   store.subscribe(["dist", "contours", "truth", "heatmap"], ({ dist, agentInfo, contours, truth, heatmap, action }, _changed, rev) => {
     if (!dist || dist.agent !== agentInfo?.id || dist.error) return null;
-    latest = rev;
     const scale = massScale(dist.actions, { log: Boolean(heatmap?.log) });
     const box = shownBox(dist, { scale, full: Boolean(heatmap?.full), truth: Boolean(truth) });
     cards(dist.actions.length);
@@ -62,15 +58,18 @@ export function mountHeatmaps(store, actions) {
         (k === dist.greedy_action ? ", the greedy action" : ""));
       card.setAttribute("aria-pressed", String(k === action));
     });
-    const draw = async () => {
+    // drawn by the page's own SVG renderer (views/svgfigure.js), all cards in one task of a few ms: no
+    // wait for plotly.js, and a dragged slider's every answer can be drawn
+    const draw = () => {
       for (let k = 0; k < dist.actions.length; k++) {
-        await nextTask();
-        if (latest !== rev) return; // a newer drawing owns the cards
-        await react(container.children[k].querySelector(".heatmap-plot"),
+        drawSvgFigure(container.children[k].querySelector(".heatmap-plot"),
           heatmapFigure(dist, k, { scale, box, contours: contours !== false, truth: Boolean(truth) }));
       }
     };
-    return drawn(container, rev, draw());
+    draw();
+    // the rest of the page's plots need plotly.js: run it once these are on screen
+    requestAnimationFrame(() => setTimeout(startPlotly, 0));
+    return drawn(container, rev);
   });
 
   store.subscribe(["action"], ({ action }) => {
