@@ -365,6 +365,11 @@ export function createActions(store, api) {
 
   const superseded = (seq) => seq !== flight.seq || flight.pending || flight.armed;
 
+  /** Whether a /distribution request is on its way or due (a drag goes on): the slower panels wait. */
+  function asking() {
+    return flight.inFlight || flight.pending || flight.armed;
+  }
+
   /** Set `dist` (and what goes with it): the heatmaps and the composite redraw. */
   function setDist(patch) {
     held.patch = null;
@@ -372,7 +377,9 @@ export function createActions(store, api) {
     held.drawing = true;
     const token = ++held.token;
     store.set(patch);
-    store.idle().then(() => {
+    // the heatmap cards draw in the store's flush (the page's own SVG); the frame after it they are on
+    // screen (not store.idle(): that waits for the slower panels too, which wait for the drag to end)
+    requestAnimationFrame(() => {
       if (token !== held.token) return;
       held.drawing = false;
       // an answer held back meanwhile, long enough: drawn now rather than at the next answer's arrival
@@ -793,6 +800,6 @@ export function createActions(store, api) {
     init, selectAgent, selectState, resetConditioning, setAccrued, setT, setLearner, setPair, setCompare, chooseAction,
     setToggle, setPngScale, editUtility, typeUtility, resetUtility, refresh, setPolicy, runSweep, restoreSweep,
     setTimelineIndex, drawViser, setUse3d, startRun, cancelRun, resumeRun, loadCheckpoint, exportDistribution,
-    showMessage, showError, clearMessage, dismiss, currentState,
+    showMessage, showError, clearMessage, dismiss, currentState, asking,
   };
 }

@@ -57,8 +57,18 @@ export function baseLayout(extra = {}) {
   };
 }
 
+const jointMaxes = new WeakMap(); // actions array -> its jointMax (asked by every card of an answer)
+
 /** Largest joint probability over all legal actions: one colour scale for the whole figure. */
 export function jointMax(actions) {
+  const known = jointMaxes.get(actions);
+  if (known !== undefined) return known;
+  const best = peakOf(actions);
+  jointMaxes.set(actions, best);
+  return best;
+}
+
+function peakOf(actions) {
   let best = 0;
   for (const action of actions) {
     if (action.legal === false) continue;

@@ -1,7 +1,7 @@
 // "Joint return distribution per action" (#heatmaps): one heatmap card per action on one colour scale,
 // where the mass is or over the full support, linear or log, the utility's level sets and the true
 // distribution as toggled; click a card (or Enter / Space on it) to choose its action.
-import { fmt, heatmapFigure, massScale, shownBox } from "../plots/index.js";
+import { fmt, heatmapFigure, massFloor, massScale, sharedLevels, shownBox } from "../plots/index.js";
 import { $, plotButtons, drawn, startPlotly } from "./dom.js";
 import { drawSvgFigure } from "./svgfigure.js";
 import { exportName } from "../download.js";
@@ -61,9 +61,11 @@ export function mountHeatmaps(store, actions) {
     // drawn by the page's own SVG renderer (views/svgfigure.js), all cards in one task of a few ms: no
     // wait for plotly.js, and a dragged slider's every answer can be drawn
     const draw = () => {
+      // one set of levels for every card (as heatmapFigure would find per card), computed once
+      const levels = contours !== false ? sharedLevels(dist, box, massFloor(dist, scale)) : null;
       for (let k = 0; k < dist.actions.length; k++) {
         drawSvgFigure(container.children[k].querySelector(".heatmap-plot"),
-          heatmapFigure(dist, k, { scale, box, contours: contours !== false, truth: Boolean(truth) }));
+          heatmapFigure(dist, k, { scale, box, levels, contours: contours !== false, truth: Boolean(truth) }));
       }
     };
     draw();

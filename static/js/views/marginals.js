@@ -1,10 +1,13 @@
 // "Marginals" (#marginals-plot): every objective's marginal distribution, one bar series per action.
-// Drawn from the latest answer's decision only (`settledDecision`): during a drag `decision` follows every
-// answer, and a plotly chart is not one of the cheap panels (50-100 ms a drawing). The marginals do not
-// depend on the pair shown, so a new pair does not redraw them either.
+// Drawn from the latest answer's decision only (`settledDecision`), and only once the page has had no
+// /distribution request on its way for QUIET_MS: a plotly chart is not one of the cheap panels (50-100 ms
+// a drawing), and a dragged slider's answers keep coming (a drawing then would hold the next answer
+// back). The marginals do not depend on the pair shown, so a new pair does not redraw them either.
 import { marginalsFigure } from "../plots/index.js";
 import { exportName } from "../download.js";
 import { $, drawn, plotButtons, react } from "./dom.js";
+
+const QUIET_MS = 150;
 
 export function mountMarginals(store, actions) {
   const plot = $("marginals-plot");
@@ -12,8 +15,17 @@ export function mountMarginals(store, actions) {
   plotButtons(buttons, plot, { name: () => exportName(store.get(), "marginals"), scale: () => store.get("pngScale"),
     onError: (error) => actions.showError(error, "export") });
 
+  let latest = 0;
+  /** Resolves once no request has been on its way for QUIET_MS (requests end on their own: no wait on idle()). */
+  const quiet = () => new Promise((resolve) => {
+    const check = () => (actions.asking() ? setTimeout(check, QUIET_MS) : resolve());
+    setTimeout(check, QUIET_MS);
+  });
+
   store.subscribe(["settledDecision"], ({ settledDecision: decision, agentInfo }, _changed, rev) => {
     if (!decision || decision.agent !== agentInfo?.id) return null;
-    return drawn(plot, rev, react(plot, marginalsFigure(decision)));
+    latest = rev;
+    // QUIET_MS first, whatever: an answer that ends a request may be followed by the next input at once
+    return drawn(plot, rev, quiet().then(() => (latest === rev ? react(plot, marginalsFigure(decision)) : null)));
   });
 }

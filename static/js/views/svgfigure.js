@@ -328,7 +328,9 @@ const states = new WeakMap(); // element -> {figure, width, geometry, tooltip}
 
 function paint(div) {
   const state = states.get(div);
-  const width = Math.max(200, Math.round(div.clientWidth || 400));
+  // the width the ResizeObserver last saw (reading clientWidth after another card's redraw would force a
+  // layout per card); the element's own before the first observation
+  const width = Math.max(200, Math.round(state.observed || div.clientWidth || 400));
   const { markup, geometry } = figureMarkup(state.figure, width, div.id || "figure");
   state.width = width;
   state.geometry = geometry;
@@ -341,7 +343,7 @@ function attach(div) {
   const tooltip = document.createElement("div");
   tooltip.className = "svg-tooltip";
   tooltip.hidden = true;
-  const state = { figure: null, width: 0, geometry: null, tooltip };
+  const state = { figure: null, width: 0, observed: 0, geometry: null, tooltip };
   states.set(div, state);
   div.dataset.renderer = "svg";
   div.style.position = "relative";
@@ -388,8 +390,11 @@ function attach(div) {
   };
   div.addEventListener("click", (e) => toggle(e, false));
   div.addEventListener("dblclick", (e) => toggle(e, true));
-  new ResizeObserver(() => {
-    if (state.figure && Math.round(div.clientWidth) !== state.width && div.clientWidth > 0) paint(div);
+  new ResizeObserver((entries) => {
+    const width = Math.round(entries[entries.length - 1].contentRect.width);
+    if (!(width > 0)) return;
+    state.observed = width;
+    if (state.figure && width !== state.width) paint(div);
   }).observe(div);
   return state;
 }
