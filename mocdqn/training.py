@@ -194,16 +194,17 @@ def train_algorithm(algorithm: str, task: Task, utilities: Sequence, *, steps: i
     return train_run(task, utilities, steps=steps, seed=seed, config=config, algorithm=algorithm, on_eval=on_eval)
 
 
-def train(task: Task | str, utility=None, *, utilities=None, condition=None, steps: int, seed: int = 0,
+def train(task, utility=None, *, utilities=None, condition=None, steps: int, seed: int = 0,
           config: Config | None = None, support: Support | None = None, out=None, progress: bool = False,
           **task_kwargs) -> Agent:
     """Train MO-CDQN (one utility), Distributed MO-CDQN (``utilities=[...]``) or a utility-conditioned agent
     (``condition="dst-debt:debt=5..23.7,deadline=10..25"``); returns the agent.
 
-    ``task`` is a :class:`Task` or an environment name (then ``objectives=``, ``map=``,
-    ``gamma=``, ``horizon=`` may be given). With ``out``, logs and checkpoints go there.
+    ``task`` is a :class:`Task`, an environment name or Gymnasium id, or an env object made from one
+    (`make_task`; then ``objectives=``, ``map=``, ``gamma=``, ``horizon=`` may be given). With ``out``,
+    logs and checkpoints go there.
     """
-    if isinstance(task, str):
+    if not isinstance(task, Task):
         task = make_task(task, **task_kwargs)
     if sum(x is not None for x in (utility, utilities, condition)) != 1:
         raise ValueError("utility: give exactly one of utility=, utilities=[...] or condition=")

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..core import Support
 from ..core.support import SupportError
-from ..envs import environment, environment_names, make_task
+from ..envs import environment, environment_names, gym_ids, make_task
 from ..learn.config import Config, default_config
 from ..learn.hyperparameters import allowed, python_type
 
@@ -37,7 +37,8 @@ def ints(name: str, text: str | None) -> list[int] | None:
 
 
 def add_task_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("env", help=f"environment: {', '.join(environment_names())} (alias dst)")
+    p.add_argument("env", help=f"environment: {', '.join(environment_names())} (alias dst), or its Gymnasium id: "
+                              f"{', '.join(gym_ids())}")
     p.add_argument("--objectives", help="objective indices to keep, e.g. 0,1,2 (fruit-tree; default 0,1,2)")
     p.add_argument("--map", help="deep-sea-treasure map: default, concave, mirrored, mocac")
     p.add_argument("--gamma", help="discount, one value or one per objective (default per environment)")

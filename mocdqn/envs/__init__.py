@@ -15,7 +15,7 @@ from importlib.metadata import entry_points
 
 import gymnasium
 
-from .task import Environment, Model, ModelGraph, Task, TaskError, environment, environment_names, make_task, register
+from .task import Environment, Model, ModelGraph, Task, TaskError, environment, environment_names, gym_ids, make_task, register
 from .wrappers import KeepObjectives
 
 for _folder in pkgutil.iter_modules(__path__):
@@ -37,6 +37,7 @@ __all__ = [
     "TaskError",
     "environment",
     "environment_names",
+    "gym_ids",
     "make_task",
     "register",
 ]

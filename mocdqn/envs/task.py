@@ -406,7 +406,7 @@ def _task_from_json(recipe: dict) -> Task:
 
 
 def make_task(
-    name: str,
+    name: str | gym.Env,
     *,
     objectives: Sequence[int] | str | None = None,
     map: str | None = None,
@@ -417,7 +417,11 @@ def make_task(
 
     Args:
         name: a registered environment (`environment_names()`: the paper's "toy", "fruit-tree" and
-            "deep-sea-treasure"), or one of its aliases ("toy-momdp", "fruit_tree", "fruittree", "dst").
+            "deep-sea-treasure"), one of its aliases ("toy-momdp", "fruit_tree", "fruittree", "dst"), or
+            its Gymnasium id (`gym_ids()`: "fruit-tree-v0", "deep-sea-treasure-v0",
+            "deep-sea-treasure-concave-v0", "mocdqn/toy-momdp-v0", ...; a map's id names the map), or an env
+            object made from one of those ids (with the keyword arguments the exact model assumes:
+            Fruit-Tree at depth 7).
         objectives: indices of the env's objectives to keep, or a string "0,1,2". Fruit-Tree: any distinct
             indices in 0..5, default (0, 1, 2); other envs keep all their objectives.
         map: for an environment with maps (Deep-Sea-Treasure: "default" (alias "convex"), "concave",
@@ -426,7 +430,16 @@ def make_task(
             "0.9,0.99"). Default: toy 1.0, fruit-tree 0.99, deep-sea-treasure 1.0.
         horizon: truncate episodes at this many steps. Default: toy 2, fruit-tree 7, deep-sea-treasure 100.
     """
-    canonical = _canonical_name(name)
+    if isinstance(name, gym.Env):
+        name, map = _from_env_object(name, map)
+    by_id = _from_gym_id(name)
+    if by_id is not None:
+        canonical, id_map = by_id
+        if map is not None and _canonical_map(environment(canonical), map) != id_map:
+            raise TaskError(f"map: {name} is the {canonical} map {id_map!r}; got map={map!r} as well (give one of them)")
+        map = id_map
+    else:
+        canonical = _canonical_name(name)
     env = environment(canonical)
     adapter = env.model
     map_ = _canonical_map(env, map)
@@ -446,12 +459,63 @@ def make_task(
     )
 
 
+def gym_ids() -> dict[str, tuple[str, str | None]]:
+    """The Gymnasium id of every registered environment (and of each of its maps) -> (name, map):
+    ``"deep-sea-treasure-concave-v0" -> ("deep-sea-treasure", "concave")``. `make_task` takes these too."""
+    out: dict[str, tuple[str, str | None]] = {}
+    for env in _ENVIRONMENTS.values():
+        for m in env.maps or [None]:
+            out.setdefault(env.model.env_id(m), (env.name, m))
+    return out
+
+
+def _from_env_object(env: gym.Env, map: Any) -> tuple[str, Any]:
+    """An env object -> its Gymnasium id (and the map it implies), when it is one of the environments this
+    version has an exact model of, made with the keyword arguments that model assumes."""
+    spec = env.spec or env.unwrapped.spec
+    env_id = spec.id if spec is not None else None
+    known = gym_ids().get(env_id) if env_id else None
+    if known is None:
+        what = f"a {env_id} environment" if env_id else f"an environment of class {type(env.unwrapped).__name__} (no Gymnasium id)"
+        raise TaskError(f"env: {what}; this version trains only on the environments it has an exact model of: "
+                        f"{', '.join(environment_names())} (Gymnasium ids {', '.join(gym_ids())})")
+    expected = environment(known[0]).model.env_kwargs
+    # the id's registered keyword arguments, with the ones the exact model sets
+    wanted = {**dict(gym.spec(env_id).kwargs or {}), **expected}
+    given = dict(spec.kwargs or {})
+    differs = sorted(k for k in set(wanted) | set(given)
+                     if k not in given or k not in wanted or not _same_kwarg(given[k], wanted[k]))
+    if differs:
+        said = ", ".join(f"{k}={given[k]!r}" if k in given else f"{k} unset (the environment's own default)" for k in differs)
+        model = ", ".join(f"{k}={v!r}" for k, v in expected.items()) or "its registered keyword arguments"
+        raise TaskError(f"env: {env_id} made with {said}; mocdqn's exact model of {known[0]} is {env_id} with {model}")
+    return env_id, map
+
+
+def _same_kwarg(a: Any, b: Any) -> bool:
+    try:
+        return bool(np.array_equal(np.asarray(a), np.asarray(b))) if isinstance(a, np.ndarray) or isinstance(b, np.ndarray) else a == b
+    except (TypeError, ValueError):
+        return False
+
+
+def _from_gym_id(name: Any) -> tuple[str, str | None] | None:
+    if not isinstance(name, str):
+        return None
+    return gym_ids().get(name.strip())
+
+
 def _canonical_name(name: Any) -> str:
     key = name.strip().lower() if isinstance(name, str) else None
     for env in _ENVIRONMENTS.values():
         if key == env.name or key in env.aliases:
             return env.name
-    raise TaskError(f"env: unknown environment {name!r}; allowed: {', '.join(environment_names())}")
+    allowed = ", ".join(environment_names())
+    ids = ", ".join(gym_ids())
+    if isinstance(name, str) and name.strip() in gym.registry:
+        raise TaskError(f"env: {name!r} is a registered Gymnasium environment, but this version trains only on the "
+                        f"environments it has an exact model of: {allowed} (Gymnasium ids {ids})")
+    raise TaskError(f"env: unknown environment {name!r}; allowed: {allowed} (or their Gymnasium ids {ids})")
 
 
 def _canonical_map(env: Environment, map: Any) -> str | None:
@@ -546,6 +610,7 @@ __all__ = [
     "TaskError",
     "environment",
     "environment_names",
+    "gym_ids",
     "make_task",
     "register",
     "state_id",

@@ -284,3 +284,21 @@ def test_train_on_given_atoms_keeps_each_treasure_on_an_atom(capsys, tmp_path):
     agent = mocdqn.load(out_dir)
     assert agent.support.axis(0).tolist() == [float(x) for x in treasures.split(",")]
     assert agent.support.n_atoms == (11, 51) and agent.support.values[1] is None
+
+
+def test_train_and_optimum_on_a_gymnasium_id(capsys, tmp_path):
+    """A registered id of one of the paper's environments names its task (and map); one without an exact
+    model is refused in one line, naming it."""
+    out_dir = tmp_path / "concave"
+    code, out, _ = run_main(capsys, "train", "deep-sea-treasure-concave-v0", "--utility", "dst-debt:debt=20,deadline=19",
+                            "--steps", "120", "--out", str(out_dir), "--no-progress", "--hidden", "8", "--learning-starts", "50",
+                            "--eval-episodes", "1")
+    assert code == 0, out
+    agent = mocdqn.load(out_dir)
+    assert (agent.task.name, agent.task.map) == ("deep-sea-treasure", "concave")
+    code, out, err = run_main(capsys, "optimum", "fruit-tree-v0", "--utility", "product")
+    assert code == 0 and out.strip(), err
+    code, out, err = run_main(capsys, "train", "resource-gathering-v0", "--utility", "product", "--steps", "10",
+                              "--out", str(tmp_path / "rg"), "--no-progress")
+    assert code != 0
+    assert "error: env: 'resource-gathering-v0' is a registered Gymnasium environment" in err and err.count("\n") == 1

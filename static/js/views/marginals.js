@@ -16,10 +16,18 @@ export function mountMarginals(store, actions) {
     onError: (error) => actions.showError(error, "export") });
 
   let latest = 0;
-  /** Resolves once no request has been on its way for QUIET_MS (requests end on their own: no wait on idle()). */
+  /**
+   * Resolves once no request has been on its way or due for QUIET_MS on end (looked at every 25 ms; the
+   * requests end on their own, so this never waits on the store's idle(), which waits on this).
+   */
   const quiet = () => new Promise((resolve) => {
-    const check = () => (actions.asking() ? setTimeout(check, QUIET_MS) : resolve());
-    setTimeout(check, QUIET_MS);
+    let since = performance.now();
+    const tick = () => {
+      if (actions.asking()) since = performance.now();
+      if (performance.now() - since >= QUIET_MS) resolve();
+      else setTimeout(tick, 25);
+    };
+    setTimeout(tick, 25);
   });
 
   store.subscribe(["settledDecision"], ({ settledDecision: decision, agentInfo }, _changed, rev) => {
