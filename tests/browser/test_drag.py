@@ -183,8 +183,10 @@ def test_a_forty_input_drag_asks_one_at_a_time_answers_live_and_ends_on_the_last
     sent = counts["deadlines"][-asked:]
     positions = [values.index(v) if v in values else -1 for v in sent]
     assert -1 not in positions and sent[-1] == values[-1], sent
+    # the heatmap cards follow the answers too (the summary redraws only when the decision changed): at
+    # most one drawing per answer, an answer held while the cards were drawing replaced by the next one
     drawn = page.evaluate("window.__drawn")
-    assert len(drawn["heatmaps"]) <= len(drawn["summary"]), drawn
+    assert 1 <= len(drawn["heatmaps"]) <= asked, (drawn, asked)
     assert_shows(page, live_server, values[-1])
     assert_no_console_errors(page)
 
