@@ -257,8 +257,9 @@ def evaluate(result: dict, grid_step: float, cache_dir: Path) -> dict:
         fraction = np.where(opt > 0, got / np.where(opt > 0, opt, 1.0), np.where(np.abs(regret) <= 1e-9, 1.0, 0.0))
         share = float((fraction >= 0.99).mean())
         points = len(specs)
+    trained_by = json.loads((out / "config.json").read_text()).get("mocdqn_version")
     return {"agent": result["kind"], "label": result["label"], "seed": result["seed"], "steps": result["steps_done"],
-            "finished": result["finished"], "share": share, "points": points,
+            "finished": result["finished"], "trained_by": trained_by, "scored_by": mocdqn.__version__, "share": share, "points": points,
             "median_regret": float(np.median(regret)), "worst_regret": float(regret.max()),
             "policy_map": policy_map_share(agent, specs, known), "wall_s": result["wall_s"],
             "latency_ms": latency_ms(out, specs), "reached": final[:, 0].round(4).tolist(),

@@ -1,6 +1,7 @@
 """What a user of the dashboard waits for: the first load, and the heatmaps following a dragged slider.
 
-    python benchmarks/page.py [--agent dst-deadlines] [--agent dst-conditioned] [--inputs 40] [--interval-ms 50] [--repeats 1]
+    python benchmarks/page.py [--agent dst-deadlines] [--agent dst-conditioned] [--param deadline] [--inputs 40]
+                              [--interval-ms 50] [--repeats 1]
 
 Each repeat starts the browser tests' live server (uvicorn and viser in this process, the shipped agents)
 and drives Debian's Chromium headless through Playwright, with the browser tests' arguments:
@@ -10,8 +11,9 @@ and drives Debian's Chromium headless through Playwright, with the browser tests
                first body[data-ready] (every panel drawn); "bytes" the transfer sizes of the navigation and
                every resource (Resource Timing) by then. "reload" is the same page opened again in that
                context (plotly.js revalidated, not fetched again).
-  drag         the utility's deadline slider is dragged: `--inputs` input events, one every `--interval-ms`,
-               from its value one position (its own step) at a time, turning at its ends. The inputs are
+  drag         the utility's `--param` slider (default: deadline, else the utility's first) is dragged:
+               `--inputs` input events, one every `--interval-ms`, from its value one position (its own
+               step) at a time, turning at its ends. The inputs are
                dispatched by timers in the page at their due times; a timer that fires late (the page busy)
                moves the slider to the latest due position only, as a browser coalesces the pointer moves
                it could not deliver. An input counts as shown when the heatmaps drawn are the answer to it
@@ -201,12 +203,23 @@ def first_load(page, url: str) -> dict:
     return {"heatmaps": marks.get("heatmaps", float("nan")), "ready": marks.get("ready", float("nan")), "bytes": size["transfer"]}
 
 
-def drag(page, server: LiveServer, agent: str, inputs: int, interval_ms: float) -> dict:
-    slider = page.locator('#utility-form input[type="range"][data-param="deadline"]')
+def slider_param(page, wanted: str | None) -> str:
+    """The utility parameter whose slider is dragged: `wanted`, else deadline, else the form's first."""
+    params = page.eval_on_selector_all('#utility-form input[type="range"][data-param]', "els => els.map((e) => e.dataset.param)")
+    if wanted is not None and wanted not in params:
+        sys.exit(f"--param: the utility shown has no {wanted!r} slider; it has {', '.join(params) or 'none'}")
+    if not params:
+        sys.exit("--param: the utility shown has no slider to drag")
+    return wanted or ("deadline" if "deadline" in params else params[0])
+
+
+def drag(page, server: LiveServer, agent: str, inputs: int, interval_ms: float, param: str | None = None) -> dict:
+    param = slider_param(page, param)
+    slider = page.locator(f'#utility-form input[type="range"][data-param="{param}"]')
     lo, hi, step = (float(slider.get_attribute(k)) for k in ("min", "max", "step"))
     values = slider_walk(lo, hi, step, float(slider.input_value()), inputs)
     before = page.evaluate("document.body.dataset.ready")
-    result = page.evaluate(DRAG_JS, {"param": "deadline", "values": values, "interval": interval_ms})
+    result = page.evaluate(DRAG_JS, {"param": param, "values": values, "interval": interval_ms})
     last = inputs - 1
     page.wait_for_function(f"() => window.__bench.drag.heat.some(([, k]) => k === {last})", timeout=300_000)
     wait_ready(page, before)
@@ -215,7 +228,7 @@ def drag(page, server: LiveServer, agent: str, inputs: int, interval_ms: float) 
     table = served(data["due"], data["table"])
     end = max(when for when, k in data["heat"] if k == last)
     tasks = [d for start, d, *_ in page.evaluate("window.__bench.longtasks") if result["t0"] <= start <= end]
-    return {"values": values, "step": step, "heat": heat, "table": table, "longest": max(tasks, default=0.0),
+    return {"param": param, "values": values, "step": step, "heat": heat, "table": table, "longest": max(tasks, default=0.0),
             "long_tasks": len(tasks), "requests": data["requests"], "max_in_flight": data["maxInFlight"],
             "wall": end - result["t0"], "applied": result["applied"]}
 
@@ -232,8 +245,8 @@ def live_server():
             server.stop()
 
 
-def api_alone(agent: str, values: list[float]) -> list[float]:
-    """ms per /distribution for each deadline of the drag, one after the other, on a fresh server."""
+def api_alone(agent: str, values: list[float], param: str = "deadline") -> list[float]:
+    """ms per /distribution for each `param` value of the drag, one after the other, on a fresh server."""
     with live_server() as server:
         info = next(a for a in server.api("/api/agents") if a["id"] == agent)
         states = server.api(f"/api/agents/{agent}/states")
@@ -241,9 +254,13 @@ def api_alone(agent: str, values: list[float]) -> list[float]:
         params = dict(info["utility"]["params"])
         url = f"{server.url}/api/agents/{agent}/distribution"
         times = []
+        name, _, index = param.rpartition("-")
+        vector = index.isdigit() and isinstance(params.get(name), list)   # a weight's slider, "w-0": one entry of w
         for value in values:
+            edited = {**params, name: [value if k == int(index) else x for k, x in enumerate(params[name])]} if vector \
+                else {**params, param: value}
             body = {"state": start["state"], "accrued": start["accrued"], "t": start["t"],
-                    "utility": {"name": info["utility"]["name"], "params": {**params, "deadline": value}},
+                    "utility": {"name": info["utility"]["name"], "params": edited},
                     "learner": None, "objectives": [0, 1], "include_probs": False}
             t = time.perf_counter()
             post_json(url, body)
@@ -251,7 +268,7 @@ def api_alone(agent: str, values: list[float]) -> list[float]:
         return times
 
 
-def run_once(browser, agent: str, inputs: int, interval_ms: float) -> dict:
+def run_once(browser, agent: str, inputs: int, interval_ms: float, param: str | None = None) -> dict:
     with live_server() as server:
         context = browser.new_context(viewport={"width": 1440, "height": 1000})
         context.add_init_script(FIRST_LOAD_JS)
@@ -259,9 +276,9 @@ def run_once(browser, agent: str, inputs: int, interval_ms: float) -> dict:
         url = f"{server.url}/?agent={agent}"
         cold = first_load(page, url)
         warm = first_load(page, url)
-        moved = drag(page, server, agent, inputs, interval_ms)
+        moved = drag(page, server, agent, inputs, interval_ms, param)
         context.close()
-    moved["api"] = api_alone(agent, moved["values"])
+    moved["api"] = api_alone(agent, moved["values"], moved["param"])
     return {"cold": cold, "warm": warm, "drag": moved}
 
 
@@ -270,6 +287,8 @@ def main() -> None:
     parser.add_argument("--agent", action="append", help="shipped agent to open (repeatable; default dst-deadlines)")
     parser.add_argument("--inputs", type=int, default=40, help="input events in the drag")
     parser.add_argument("--interval-ms", type=float, default=50.0, help="ms between inputs")
+    parser.add_argument("--param", default=None, help="the utility parameter whose slider is dragged (default: deadline, "
+                        "else the utility's first)")
     parser.add_argument("--repeats", type=int, default=1, help="runs per agent, each on a fresh server and browser context")
     args = parser.parse_args()
     agents = args.agent or ["dst-deadlines"]
@@ -281,15 +300,15 @@ def main() -> None:
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
         for agent in agents:
-            rows[agent] = [run_once(browser, agent, args.inputs, args.interval_ms) for _ in range(args.repeats)]
+            rows[agent] = [run_once(browser, agent, args.inputs, args.interval_ms, args.param) for _ in range(args.repeats)]
         browser.close()
 
     load = os.getloadavg()
-    print(f"\npage benchmark: {args.inputs} inputs every {args.interval_ms:g} ms on the deadline slider at the start state; "
+    print(f"\npage benchmark: {args.inputs} inputs every {args.interval_ms:g} ms on a utility slider at the start state; "
           f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (nproc {os.cpu_count()})")
     for agent, runs in rows.items():
         d0 = runs[0]["drag"]
-        print(f"\n{agent}: slider step {d0['step']:g}, positions {', '.join(f'{v:g}' for v in d0['values'][:6])}, ...")
+        print(f"\n{agent}: the {d0['param']} slider, step {d0['step']:g}, positions {', '.join(f'{v:g}' for v in d0['values'][:6])}, ...")
         header = f"{'':44}" + "".join(f"{f'run {k + 1}':>12}" for k in range(len(runs))) + f"{'target':>12}"
         print(header)
 
