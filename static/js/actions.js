@@ -5,12 +5,10 @@ import { stateKey } from "./envview.js";
 import { sweepKey, sweepParams, sweepValues } from "./sweepspec.js";
 
 const DEBOUNCE_MS = 150;
-// While a slider is dragged, an answer with a follow-up already on its way updates the cheap panels, and
-// the heatmaps and the composite (the `dist` key) too unless the previous drawing is still under way, or
-// an answer was first held back less than this long ago; a held answer is drawn the moment that drawing
-// finishes, or at the next answer's arrival. 0 since the heatmap cards are the page's own SVG (a few ms):
-// every answer is drawn (the composite, plotly, is never drawn while a request is outstanding).
-const DIST_HOLD_MS = 0;
+// While a slider is dragged every answer is drawn, the cheap panels and the heatmap cards (the page's own
+// SVG, a few ms) alike; an answer that arrives while the previous `dist` is still being drawn is held and
+// drawn the moment that drawing finishes, or replaced by the next answer. The plotly panels (marginals,
+// composite) wait until no request is on its way.
 const INFO_MS = 6000;
 // The timeline is asked again (for another learner or utility) only once the view has stayed put this long.
 const TIMELINE_QUIET_MS = 500;
@@ -83,9 +81,8 @@ export function initialState(view) {
 export function createActions(store, api) {
   // Scheduling of the distribution requests (not state anyone draws): at most one in flight.
   const flight = { timer: null, armed: false, inFlight: false, pending: false, seq: 0 };
-  // The answer whose `dist` is held back (see DIST_HOLD_MS): {patch, since}; and whether the last `dist` set
-  // is still being drawn.
-  const held = { patch: null, since: null, drawing: false, token: 0 };
+  // The answer whose `dist` is held back while the last `dist` set is still being drawn.
+  const held = { patch: null, drawing: false, token: 0 };
   let messageId = 0;
   let typedTrial = null; // a typed spec not answered yet: {text, utility, utilitySpec} to go back to
   let timelineSeq = 0;
@@ -373,7 +370,6 @@ export function createActions(store, api) {
   /** Set `dist` (and what goes with it): the heatmaps and the composite redraw. */
   function setDist(patch) {
     held.patch = null;
-    held.since = null;
     held.drawing = true;
     const token = ++held.token;
     store.set(patch);
@@ -382,8 +378,8 @@ export function createActions(store, api) {
     requestAnimationFrame(() => {
       if (token !== held.token) return;
       held.drawing = false;
-      // an answer held back meanwhile, long enough: drawn now rather than at the next answer's arrival
-      if (held.patch && performance.now() - held.since >= DIST_HOLD_MS) setDist(held.patch);
+      // an answer held back meanwhile: drawn now rather than at the next answer's arrival
+      if (held.patch) setDist(held.patch);
     });
   }
 
@@ -437,8 +433,8 @@ export function createActions(store, api) {
   /**
    * Draw an answer (refresh() calls this once the follow-up, if any, has left). Edits of the same view are
    * drawn as they come, for live feedback: the cheap panels (`decision`: the summary, its verdict, the
-   * paths, the marginals) on every answer; the heatmaps and the composite (`dist`) on the latest one,
-   * or on the one in hand when they have been held back for DIST_HOLD_MS and are done drawing.
+   * paths) and the heatmaps (`dist`) on every answer, an answer held while the previous one is drawn;
+   * the marginals (`settledDecision`) on the latest one only.
    */
   function showDistribution(seq, asked, dist, compare) {
     const now = store.get();
@@ -447,7 +443,6 @@ export function createActions(store, api) {
     // follow-up draws the new one).
     if (now.agent !== asked.agent || now.state !== asked.state) {
       held.patch = null;
-      held.since = null;
       return;
     }
     clearMessage("distribution");
@@ -465,10 +460,9 @@ export function createActions(store, api) {
     }
     const distPatch = { dist, compareDist: compare, drawnFor: asked };
     const latest = !superseded(seq);
-    held.since ??= performance.now();
     if (latest) patch.settledDecision = patch.decision ?? now.decision;
     store.set(patch);
-    if (latest || (!held.drawing && performance.now() - held.since >= DIST_HOLD_MS)) setDist(distPatch);
+    if (latest || !held.drawing) setDist(distPatch);
     else held.patch = distPatch; // replaced by a newer answer, or drawn if the latest request fails
     if (!latest) return; // neither the timeline nor the ready signal for an answer already superseded
     // Published once every panel has drawn it, and only for the latest request: what is drawn is then

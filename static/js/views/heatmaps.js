@@ -6,7 +6,6 @@ import { $, plotButtons, drawn, startPlotly } from "./dom.js";
 import { drawSvgFigure } from "./svgfigure.js";
 import { exportName } from "../download.js";
 
-
 export function mountHeatmaps(store, actions) {
   const container = $("heatmaps");
 
