@@ -123,7 +123,7 @@ export function massOutlineTrace(dist, a, { scale, box, xaxis = "x", yaxis = "y"
 }
 
 /** 1, 2 or 5 times a power of ten, the first at least x. */
-function niceStep(x) {
+export function niceStep(x) {
   const p = 10 ** Math.floor(Math.log10(x));
   return [1, 2, 5, 10].map((m) => m * p).find((s) => s >= x * (1 - 1e-9));
 }

@@ -8,6 +8,7 @@
 // tooltip from each trace's hovertemplate. The element keeps the figure as `data` and `layout` (as plotly's
 // graph divs do), so tests and exports read what was drawn; the SVG itself is the vector export.
 import { cellEdges, colourAt, FONT } from "../plots/common.js";
+import { niceStep } from "../plots/heatmaps.js";
 
 const NS = "http://www.w3.org/2000/svg";
 const COLOURBAR_SPACE = 58; // px right of the plot area for a colour bar and its ticks
@@ -27,9 +28,7 @@ function titleLines(text) {
 /** About `count` round tick values (1, 2 or 5 times a power of ten apart) inside [lo, hi]. */
 export function niceTicks(lo, hi, count = 5) {
   if (!(hi > lo)) return [lo];
-  const raw = (hi - lo) / Math.max(1, count);
-  const p = 10 ** Math.floor(Math.log10(raw));
-  const step = [1, 2, 5, 10].map((m) => m * p).find((s) => s >= raw * (1 - 1e-9));
+  const step = niceStep((hi - lo) / Math.max(1, count));
   const out = [];
   for (let v = Math.ceil(lo / step - 1e-9) * step; v <= hi + step * 1e-9; v += step) out.push(Number(v.toPrecision(12)));
   return out;
@@ -149,11 +148,13 @@ export function figureMarkup(figure, width, id = "figure") {
 
   // heatmap cells, clipped to the plot area; a cell the colour of the background is not drawn
   const cellsDrawn = [];
+  const edges = []; // per heatmap trace: [x edges, y edges], for the tooltip
   for (const t of heat) {
     const lut = lookup(t.colorscale);
     const [zmin, zmax] = [t.zmin ?? 0, t.zmax ?? 1];
     const span = zmax - zmin || 1;
     const [xe, ye] = [cellEdges(t.x), cellEdges(t.y)];
+    edges.push([xe, ye]);
     const [xa, xb] = [Math.min(x0, x1), Math.max(x0, x1)];
     const [ya, yb] = [Math.min(y0, y1), Math.max(y0, y1)];
     const rects = [];
@@ -295,12 +296,12 @@ export function figureMarkup(figure, width, id = "figure") {
 
   const markup = `<svg class="svg-figure" xmlns="${NS}" width="${width}" height="${height}" viewBox="0 0 ${width} ${height}" ` +
     `font-family="${esc(font.family)}" font-size="${font.size}">${parts.join("")}</svg>`;
-  return { markup, geometry: { left, top, pw, ph, x0, x1, y0, y1, markers, heat, cellsDrawn } };
+  return { markup, geometry: { left, top, pw, ph, x0, x1, y0, y1, markers, heat, edges, cellsDrawn } };
 }
 
 /** What the pointer at (px, py) hovers: a marker within reach, else a heatmap cell; lines of text, or null. */
 function hoverText(figure, geometry, px, py) {
-  const { left, top, pw, ph, x0, x1, y0, y1, markers, heat } = geometry;
+  const { left, top, pw, ph, x0, x1, y0, y1, markers, heat, edges } = geometry;
   if (px < left || px > left + pw || py < top || py > top + ph) return null;
   let best = null;
   for (const [mx, my, r, k, n] of markers) {
@@ -314,8 +315,8 @@ function hoverText(figure, geometry, px, py) {
   }
   const x = x0 + ((px - left) / pw) * (x1 - x0);
   const y = y0 + ((top + ph - py) / ph) * (y1 - y0);
-  for (const t of heat) {
-    const [xe, ye] = [cellEdges(t.x), cellEdges(t.y)];
+  for (const [n, t] of heat.entries()) {
+    const [xe, ye] = edges[n];
     const j = xe.findIndex((e, m) => m < xe.length - 1 && x >= Math.min(e, xe[m + 1]) && x < Math.max(e, xe[m + 1]));
     const i = ye.findIndex((e, m) => m < ye.length - 1 && y >= Math.min(e, ye[m + 1]) && y < Math.max(e, ye[m + 1]));
     if (i < 0 || j < 0 || !t.hovertemplate) continue;
