@@ -53,6 +53,9 @@ def run(settings: Settings | None = None) -> int:
             sock = socket.socket(socket.AF_INET6 if ":" in settings.host else socket.AF_INET)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind((settings.host, 0))
+            # listening before the banner: a client that connects on reading it is queued until uvicorn
+            # accepts, not refused (bound alone, the port refused connections until uvicorn's start-up)
+            sock.listen(2048)
             http_port = sock.getsockname()[1]
             sockets = [sock]
         else:
