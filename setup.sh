@@ -11,6 +11,11 @@ fi
 export PIP_DISABLE_PIP_VERSION_CHECK=1
 .venv/bin/python -m pip install -q "torch==2.13.0"
 .venv/bin/python -m pip install -q -e ".[dev]"
+# morl-baselines: its agents run on mocdqn's environments (tests/envs/test_morl_interop.py) and are the
+# benchmarks' peers. Without its pygame and moviepy (pygame would overwrite mo-gymnasium's pygame-ce, moviepy
+# pins pillow < 12), which its single-policy agents never import; scipy also makes minecart-v0 available.
+.venv/bin/python -m pip install -q --no-deps "morl-baselines==1.3.0"
+.venv/bin/python -m pip install -q "wandb>=0.14" "pymoo>=0.6" "scipy>=1.7.3"
 # The dashboard's browser tests drive Debian's Chromium (never a downloaded browser).
 if [ ! -x /usr/bin/chromium ]; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then

@@ -2,6 +2,7 @@
 and the exact walks of an agent's greedy policy (:mod:`mocdqn.exact.walks` with the agent deciding)."""
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -19,34 +20,54 @@ from .utilities import utility as make_utility
 
 @dataclass(frozen=True)
 class PolicyScore:
+    """A policy's ESR on a clean environment: the mean utility of its episode returns, with the Monte-Carlo
+    interval ``esr +- ci95`` (1.96 standard errors over the episodes; 0 for one episode of a
+    deterministic task, whose one greedy episode is its exact ESR)."""
+
     policy: str                  # "greedy" or "softmax"
     esr: float                   # mean utility of the episode returns
     mean_return: tuple[float, ...]
     episodes: int
+    ci95: float = 0.0            # half-width of the 95 % interval of esr (nan where the utilities are not finite)
 
     def to_json(self) -> dict:
-        return {"policy": self.policy, "esr": self.esr, "mean_return": list(self.mean_return), "episodes": self.episodes}
+        return {"policy": self.policy, "esr": self.esr, "ci95": self.ci95, "mean_return": list(self.mean_return),
+                "episodes": self.episodes}
 
 
 @dataclass(frozen=True)
 class Evaluation:
     """One learner's policy scored on a clean environment at one step of training, against the exact
-    optimum of its utility: what MO-CDQN and every baseline report alike."""
+    optimum of its utility where the task has an exact model (``optimum`` None where it has none: the
+    fractions are then None too): what MO-CDQN and every baseline report alike."""
 
     learner: int                 # the learner (of a conditioned agent: the index of the probe utility scored)
     utility: str                 # compact spec
-    optimum: float
+    optimum: float | None
     greedy: PolicyScore
     softmax: PolicyScore | None = None   # the baselines score their greedy policy only
     steps: int = 0
 
     @property
-    def fraction_greedy(self) -> float:
-        return fraction_of_optimum(self.greedy.esr, self.optimum)
+    def fraction_greedy(self) -> float | None:
+        return None if self.optimum is None else fraction_of_optimum(self.greedy.esr, self.optimum)
 
     @property
     def fraction_softmax(self) -> float | None:
-        return None if self.softmax is None else fraction_of_optimum(self.softmax.esr, self.optimum)
+        if self.softmax is None or self.optimum is None:
+            return None
+        return fraction_of_optimum(self.softmax.esr, self.optimum)
+
+    def describe(self) -> str:
+        """One line: "greedy ESR x, softmax ESR y, optimum o, fraction f", or on a task without an exact model
+        the Monte-Carlo ESRs with their 95 % intervals."""
+        if self.optimum is None:
+            def mc(score: PolicyScore) -> str:
+                return f"{score.esr:.4f} +- {score.ci95:.4f} ({score.episodes} episodes)" if score.episodes > 1 else f"{score.esr:.4f}"
+            soft = "" if self.softmax is None else f", softmax ESR {mc(self.softmax)}"
+            return f"greedy ESR {mc(self.greedy)}{soft}; no exact model: Monte-Carlo"
+        soft = "" if self.softmax is None else f", softmax ESR {self.softmax.esr:.4f}"
+        return f"greedy ESR {self.greedy.esr:.4f}{soft}, optimum {self.optimum:.4f}, fraction {self.fraction_greedy:.4f}"
 
     def to_json(self) -> dict:
         return {"steps": self.steps, "learner": self.learner, "utility": self.utility, "optimum": self.optimum,
@@ -81,6 +102,22 @@ class TrainResult:
     interrupted: bool
     wall_clock_s: float
     directory: Path | None = None
+    #: MO-CDQN: ``[d, 2]``, the fraction of the Bellman targets' mass that fell below / above the support per
+    #: objective in the run's last 1000 steps (:meth:`~mocdqn.learn.trainer.Trainer.clipped_fraction`; early
+    #: on, an untrained network's targets spread over the whole grid, so they clip on any support); None for
+    #: a baseline
+    clipped: np.ndarray | None = None
+
+    def clipped_warning(self, names) -> str | None:
+        """A sentence naming the objectives whose targets fell off the grid (more than 0.1 % of their mass), or None."""
+        if self.clipped is None:
+            return None
+        parts = [f"{name}: {100 * self.clipped[j, 0]:.2g} % below v_min, {100 * self.clipped[j, 1]:.2g} % above v_max"
+                 for j, name in enumerate(names) if self.clipped[j].max() > 1e-3]
+        if not parts:
+            return None
+        return ("support: the Bellman targets fell off the grid (" + "; ".join(parts) +
+                "); the support is too small for these returns: widen it with --v-min/--v-max")
 
     @property
     def agent(self) -> Agent:
@@ -134,13 +171,25 @@ def run_episodes(agent: Agent, learner: int, episodes: int, greedy: bool, seed: 
 
 def score_returns(agent: Agent, learner: int, returns: np.ndarray, policy: str, utility=None) -> PolicyScore:
     u = agent.utilities[learner] if utility is None else utility
+    return score_values(u, returns, policy)
+
+
+def score_values(u, returns: np.ndarray, policy: str) -> PolicyScore:
+    """The ESR of episode returns ``[n, d]`` under ``u``, with its 95 % Monte-Carlo interval."""
     values = u(torch.as_tensor(returns, dtype=torch.float64)).numpy()
-    return PolicyScore(policy, float(values.mean()), tuple(float(x) for x in returns.mean(0)), len(returns))
+    n = len(values)
+    ci = 0.0
+    if n > 1:
+        ci = float(1.96 * values.std(ddof=1) / math.sqrt(n)) if np.all(np.isfinite(values)) else math.nan
+    return PolicyScore(policy, float(values.mean()), tuple(float(x) for x in returns.mean(0)), n, ci)
 
 
 @lru_cache(maxsize=256)
 def cached_optimum(task, utility):
-    """The exact optimum is a pure function of (task, utility): compute it once per pair."""
+    """The exact optimum is a pure function of (task, utility): compute it once per pair (None: the task
+    has no exact model)."""
+    if not task.has_exact_model:
+        return None
     return exact_optimum(task, utility)
 
 
@@ -148,15 +197,19 @@ def evaluate(agent: Agent, learner: int = 0, episodes: int = 10, seed: int = 10_
              label: int | None = None) -> Evaluation:
     """Greedy and softmax ESR of one learner, with the exact optimum of its utility (or, with ``utility``,
     of the learner's policy for that utility: a conditioned agent's policy conditioned on it).
-    ``label`` replaces the learner index in the result (a conditioned agent's probe index)."""
+    ``label`` replaces the learner index in the result (a conditioned agent's probe index).
+
+    A deterministic task (as it declares) needs one greedy episode; a stochastic one ``episodes`` of
+    each policy. A task without an exact model gets no optimum: its scores are Monte-Carlo, with their
+    95 % intervals (`PolicyScore.ci95`)."""
     u = agent.utilities[learner] if utility is None else make_utility(utility, agent.task.n_objectives)
     opt = cached_optimum(agent.task, u)
     given = None if utility is None else u
-    # a deterministic environment needs one greedy episode; the toy's stochastic branch needs many
     n_greedy = 1 if agent.task.deterministic else episodes
     greedy = score_returns(agent, learner, run_episodes(agent, learner, n_greedy, True, seed, given), "greedy", u)
     soft = score_returns(agent, learner, run_episodes(agent, learner, episodes, False, seed + 7919, given), "softmax", u)
-    return Evaluation(learner if label is None else label, u.spec, float(opt.value), greedy, soft, steps=agent.steps)
+    return Evaluation(learner if label is None else label, u.spec, None if opt is None else float(opt.value), greedy,
+                      soft, steps=agent.steps)
 
 
 def learner_evaluations(episodes: int, seed: int) -> Callable[[Agent], list[Evaluation]]:

@@ -46,7 +46,7 @@ def _numbers_config(config) -> dict:
 
 def _resumed(fresh: Agent, out, steps: int):
     """The agent, trainer and timeline of the checkpoint in ``out``, which must be ``fresh``'s run."""
-    agent, target = load_with_target(out)
+    agent, target = load_with_target(out, utilities={u.spec: u for u in fresh.utilities if u.is_python})
     what = {"task": (agent.task.to_json(), fresh.task.to_json()),
             "conditioning": (agent.conditioning and agent.conditioning.spec, fresh.conditioning and fresh.conditioning.spec),
             "utilities": ([u.to_json() for u in agent.utilities], [u.to_json() for u in fresh.utilities]),
@@ -115,7 +115,7 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     bar = None
     if progress:
         bar = tqdm(total=steps, initial=start, unit="step", dynamic_ncols=True, desc=f"{agent.algorithm} {task.name}")
-    state = {"last_eval": "", "loss": float("nan"), "step": start}
+    state = {"last_eval": "", "loss": float("nan"), "step": start, "clipped": None}
     t0 = time.perf_counter()
 
     def on_step(step: int, tr: Trainer) -> None:
@@ -128,6 +128,11 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
                 bar.set_postfix_str(f"ep {tr.episodes} loss {state['loss']:.3f} eps {tr.epsilon(step):.2f}{state['last_eval']}")
         if on_progress is not None:
             on_progress(step)
+        if step // 1000 > before // 1000 and tr.clipped_rows:
+            clipped = state["clipped"] = tr.clipped_fraction()
+            if logger is not None:
+                logger.log(step, {f"support/clipped_{side}/{name}": float(clipped[j, k])
+                                  for j, name in enumerate(task.objective_names) for k, side in enumerate(("below", "above"))})
         if logger is not None and step // 1000 > before // 1000 and tr.last_stats is not None:
             logger.log(step, {"losses/cross_entropy": float(tr.last_stats.loss.mean()),
                               "losses/grad_norm": float(tr.last_stats.grad_norm.mean()),
@@ -152,9 +157,15 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
 
     def eval_hook(step: int, evals: list[Evaluation], tr: Trainer) -> None:
         fr = [e.fraction_greedy for e in evals]
-        state["last_eval"] = f" | ESR/opt {min(fr):.3f}" if len(fr) > 1 else f" | ESR {evals[0].greedy.esr:.3f}/{evals[0].optimum:.3f}"
+        if any(f is None for f in fr):       # no exact model: the Monte-Carlo ESR
+            state["last_eval"] = " | ESR " + ", ".join(f"{e.greedy.esr:.3f}" for e in evals[:5])
+        else:
+            state["last_eval"] = f" | ESR/opt {min(fr):.3f}" if len(fr) > 1 else f" | ESR {evals[0].greedy.esr:.3f}/{evals[0].optimum:.3f}"
         if logger is not None:
             logger.log_eval(step, evals)
+        if not task.has_exact_model:
+            # what the dashboard lists of a task whose states it cannot enumerate
+            agent.metadata["visited"] = tr.visited_states()
         if out is not None:
             if not timeline["steps"] or timeline["steps"][-1] != step:
                 snapshot(step)
@@ -178,7 +189,10 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
             bar.close()
         if logger is not None:
             logger.close()
-    return TrainResult(agent, history, interrupted, time.perf_counter() - t0, Path(out) if out else None)
+    # the last 1000-step window's (the untrained network's first targets spread over the whole grid, so
+    # early windows clip some mass on any support)
+    clipped = state["clipped"] if state["clipped"] is not None else trainer.clipped_fraction()
+    return TrainResult(agent, history, interrupted, time.perf_counter() - t0, Path(out) if out else None, clipped=clipped)
 
 
 def train_algorithm(algorithm: str, task: Task, utilities: Sequence, *, steps: int, seed: int = 0,

@@ -72,15 +72,19 @@ class LoadRequest(Strict):
 
 class StateRow(BaseModel):
     id: str
-    state: list[int]
+    state: list[int | float]
     label: str
     accrued: list[float]
     t: int
     on_greedy_path: bool
     terminal: bool
+    visited: bool = Field(False, description="a state the agent's training visited (a task without an exact model)")
 
 
 class StatesResponse(BaseModel):
-    layout: dict[str, Any]
+    layout: dict[str, Any] = Field(description='what the page draws: kind "grid", "graph" or "tree" from the exact '
+                                                'model, or "embedding" (2-D PCA points of the visited states)')
     start: str
     states: list[StateRow]
+    exact_model: bool = Field(True, description="whether the task has an exact model (false: the states are the "
+                                                "visited ones, there is no oracle: optimum and truth are null)")

@@ -12,7 +12,8 @@ from .common import AnsweredBy, Finite, Strict, UtilityJSON, UtilitySpec
 class DecisionPoint(Strict):
     """Where the agent decides, and under which utility: what /distribution and /sweep share."""
 
-    state: list[int] = Field(description="a reachable state, e.g. [0, 0]; GET /api/agents/{id}/states lists them")
+    state: list[int | float] = Field(description="a reachable state, e.g. [0, 0] (a task without an exact model: a "
+                                                 "flattened observation); GET /api/agents/{id}/states lists them")
     accrued: list[Finite] | None = Field(None, description="discounted return collected so far, one per objective (default 0)")
     t: int = Field(0, ge=0, description="time step, 0..horizon-1")
     utility: UtilitySpec | None = Field(None, description="utility scoring the actions (default: the learner's)")
@@ -47,7 +48,7 @@ class ActionDistribution(BaseModel):
 
 
 class RolloutStep(BaseModel):
-    state: list[int]
+    state: list[int | float]
     action: int
     reward: list[float]
     accrued: list[float]
@@ -59,7 +60,7 @@ class Rollout(BaseModel):
     # "return" is a keyword: the alias keeps the JSON name
     return_: list[float] = Field(alias="return")
     utility: float | None = Field(description="u of this rollout's return (the most probable outcome at every step)")
-    final_state: list[int] = Field(description="where the rollout ends (after its last step)")
+    final_state: list[int | float] = Field(description="where the rollout ends (after its last step)")
     policy_value: float | None = Field(description="E[u(G)] of the greedy policy from here over every outcome of the exact "
                                                    "model (equal to `utility` on a deterministic task); null if too many outcomes "
                                                    "or the greedy policy is undefined on one")
@@ -68,9 +69,9 @@ class Rollout(BaseModel):
 
 
 class Trajectory(BaseModel):
-    states: list[list[int]]
+    states: list[list[int | float]]
     actions: list[int]
-    final_state: list[int] | None = Field(None, description="where the optimal trajectory ends (after its last action)")
+    final_state: list[int | float] | None = Field(None, description="where the optimal trajectory ends (after its last action)")
 
 
 class OptimumInfo(BaseModel):
@@ -122,7 +123,7 @@ class DistributionResponse(BaseModel):
     learner_utility: UtilityJSON
     utility: UtilityJSON
     answered_by: AnsweredBy
-    state: list[int]
+    state: list[int | float]
     accrued: list[float]
     t: int
     objective_names: list[str]

@@ -13,7 +13,10 @@ class EnvironmentInfo(BaseModel):
     action_names: list[str]
     default_gamma: float
     default_horizon: int
-    deterministic: bool
+    deterministic: bool | None = Field(description="null: an environment without an exact model, whose probe "
+                                                   "decides when its task is made")
     maps: list[str] = Field(description="the maps POST /api/runs takes as map (empty: no maps)")
     default_map: str | None
     default_utility: str = Field(description="the utility spec the training form suggests")
+    exact_model: bool = Field(True, description="false: any other MO-Gymnasium environment (Monte-Carlo evaluation, "
+                                                "encoding and support derived: README 'Your own environment')")

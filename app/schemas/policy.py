@@ -15,23 +15,27 @@ class PolicyRequest(Strict):
 
 class PolicyState(BaseModel):
     id: str
-    state: list[int]
+    state: list[int | float]
     accrued: list[float] = Field(description="the listing's accrued return for the state (GET /states)")
     t: int
     greedy_action: int | None = Field(description="null: no legal action has a finite learned E[u] here")
-    optimal_actions: list[int] = Field(description="every action whose exact ESR is the best, to a relative 1e-6")
-    action_values: list[float | None] = Field(description="exact ESR of each action, then acting optimally (illegal: null)")
+    optimal_actions: list[int] | None = Field(description="every action whose exact ESR is the best, to a relative 1e-6 "
+                                                          "(null: the task has no exact model)")
+    action_values: list[float | None] | None = Field(description="exact ESR of each action, then acting optimally "
+                                                                 "(illegal: null; all null: no exact model)")
+    expected_utility: list[float | None] | None = Field(None, description="the learned E[u] of each action (a task "
+                                                                          "without an exact model)")
     regret: float | None = Field(description="best action value minus the greedy action's (0 when it is optimal; "
                                              "null without a greedy action)")
-    optimal: bool
+    optimal: bool | None = Field(description="null: no exact model to judge by")
     critic_tv: float | None = Field(description="total variation between the greedy action's learned distribution and the "
                                                 "exact one it estimates (the action, then the learner's own greedy policy)")
 
 
 class PolicySummary(BaseModel):
     states: int
-    optimal: int
-    worst_regret: float
+    optimal: int | None
+    worst_regret: float | None
     worst_state: str | None
     median_critic_tv: float | None
     worst_critic_tv: float | None
@@ -46,3 +50,4 @@ class PolicyResponse(BaseModel):
     action_names: list[str]
     states: list[PolicyState]
     summary: PolicySummary
+    exact_model: bool = True

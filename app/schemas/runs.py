@@ -33,7 +33,8 @@ class LearnerEval(BaseModel):
     learner: int
     utility: str
     esr: float
-    optimum: float
+    optimum: float | None = Field(description="the exact optimum (null: the environment has no exact model)")
+    ci95: float | None = Field(None, description="half-width of the greedy ESR's 95 % Monte-Carlo interval")
     fraction: float | None
 
 

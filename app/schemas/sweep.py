@@ -31,7 +31,7 @@ class SweepPoint(BaseModel):
     expected_utility: list[float | None]
     rollout_return: list[float]
     rollout_utility: float | None
-    rollout_final_state: list[int]
+    rollout_final_state: list[int | float]
     policy_value: float | None
     optimum_value: float | None
     optimum_first_action: int | None
@@ -46,7 +46,7 @@ class SweepResponse(BaseModel):
     param2: str | None = None
     values: list[float]
     values2: list[float] | None = None
-    state: list[int]
+    state: list[int | float]
     accrued: list[float]
     t: int
     objective_names: list[str]

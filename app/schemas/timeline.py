@@ -7,7 +7,7 @@ from pydantic import BaseModel, Field
 
 
 class TimelineResponse(BaseModel):
-    state: list[int]
+    state: list[int | float]
     accrued: list[float]
     t: int
     steps: list[int]

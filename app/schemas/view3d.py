@@ -8,7 +8,7 @@ from .common import Finite, Strict, UtilitySpec
 
 class View3DRequest(Strict):
     agent: str
-    state: list[int]
+    state: list[int | float]
     accrued: list[Finite] | None = None
     t: int = Field(0, ge=0)
     utility: UtilitySpec | None = None

@@ -43,7 +43,7 @@ PROB_DECIMALS = 10
 class Query:
     """A validated distribution query."""
 
-    state: tuple[int, ...]
+    state: tuple            # ints (a modelled task's state) or floats (a flattened observation: no exact model)
     accrued: np.ndarray        # float64 [d]
     t: int
     utility: object            # spec as given, or None
@@ -56,11 +56,52 @@ class Query:
         return accrued_key(self.accrued)
 
 
+#: States listed for an agent whose task has no exact model: the visited ones its checkpoint keeps.
+MAX_VISITED = 300
+
+
+def visited_listing(agent: mocdqn.Agent) -> dict:
+    """The states of a task without an exact model: the decision points the agent's training visited (kept
+    with its checkpoint, `Trainer.visited_states`; the start alone if none), each with the accrued return
+    and time it was visited at, and a 2-D embedding to click: the first two principal components of the
+    network's encoding of the observations (``layout.kind == "embedding"``)."""
+    task = agent.task
+    visited = list(agent.metadata.get("visited") or [])[:MAX_VISITED]
+    if not visited:
+        visited = [{"obs": list(task.observation(task.initial_state())), "accrued": [0.0] * task.n_objectives, "t": 0}]
+    rows = []
+    for k, v in enumerate(visited):
+        obs = [float(x) for x in v["obs"]]
+        acc = [float(x) for x in v["accrued"]]
+        t = int(min(int(v["t"]), task.horizon - 1))
+        rows.append({"id": f"v{k}", "state": obs, "label": f"v{k}: {task.label(tuple(obs))}, t = {t}",
+                     "accrued": acc, "t": t, "on_greedy_path": False, "terminal": False, "visited": True})
+    enc = task.encode_batch(np.asarray([r["state"] for r in rows], dtype=np.float32)).astype(np.float64)
+    centred = enc - enc.mean(0, keepdims=True)
+    if len(rows) > 1 and np.abs(centred).max() > 0:
+        _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+        xy = centred @ vt[:2].T
+        explained = (sv[:2] ** 2 / max(float((sv ** 2).sum()), 1e-12)).tolist()
+    else:
+        xy, explained = np.zeros((len(rows), 2)), [0.0, 0.0]
+    if xy.shape[1] < 2:
+        xy = np.concatenate([xy, np.zeros((len(rows), 2 - xy.shape[1]))], axis=1)
+        explained = explained + [0.0] * (2 - len(explained))
+    layout = {"kind": "embedding", "method": "pca", "explained": [round(float(e), 4) for e in explained],
+              "points": [{"id": r["id"], "x": round(float(p[0]), 5), "y": round(float(p[1]), 5), "t": r["t"]}
+                         for r, p in zip(rows, xy)],
+              "note": f"{task.name} has no exact model: the states listed are {len(rows)} the agent visited in training"}
+    return {"layout": layout, "start": rows[0]["id"], "states": rows, "exact_model": False}
+
+
 def states_listing(agent: mocdqn.Agent) -> dict:
     """Every reachable state of the agent's task, where the page draws it, and the (accrued, t) at which
     the distribution view opens it: along the agent's own greedy path (learner 0, its utility) where
-    that path visits the state, otherwise along a shortest path from the start."""
+    that path visits the state, otherwise along a shortest path from the start. A task without an exact
+    model lists the states its training visited (`visited_listing`)."""
     task = agent.task
+    if not task.has_exact_model:
+        return visited_listing(agent)
     graph = task.graph()
     path = greedy_path(agent)
     on_path = {}
@@ -79,7 +120,7 @@ def states_listing(agent: mocdqn.Agent) -> dict:
         rows.append({"id": state_id(s), "state": list(s), "label": task.label(s), "accrued": acc,
                      "t": int(min(t, task.horizon - 1)), "on_greedy_path": s in on_path,
                      "terminal": s in graph.terminal})
-    return {"layout": task.layout(), "start": state_id(graph.start), "states": rows}
+    return {"layout": task.layout(), "start": state_id(graph.start), "states": rows, "exact_model": True}
 
 
 def validate(entry: AgentEntry, state, accrued, t, utility, learner, objectives=None,
@@ -87,10 +128,21 @@ def validate(entry: AgentEntry, state, accrued, t, utility, learner, objectives=
     """Check a query against the agent's task; every refusal names the field and what is allowed."""
     task = entry.agent.task
     d = task.n_objectives
-    s = tuple(int(x) for x in state)
-    if s not in set(task.states()):
-        raise Invalid("state", f"state: {list(s)} is not a reachable state of {task.name}; expected "
-                               f"{task.state_form} (GET /api/agents/{entry.id}/states lists them)")
+    if not task.has_exact_model:
+        values = np.asarray(state, dtype=np.float64).reshape(-1)
+        n_obs = task.encoding.n_obs
+        if values.size != n_obs or not np.all(np.isfinite(values)):
+            raise Invalid("state", f"state: {task.name} states are {task.state_form} (finite); got {len(values)} value(s) "
+                                   f"(GET /api/agents/{entry.id}/states lists the visited ones)")
+        s = tuple(float(x) for x in values)
+    else:
+        if any(float(x) != int(x) for x in state):
+            raise Invalid("state", f"state: {list(state)} is not a reachable state of {task.name}; expected "
+                                   f"{task.state_form} (whole numbers; GET /api/agents/{entry.id}/states lists them)")
+        s = tuple(int(x) for x in state)
+        if s not in set(task.states()):
+            raise Invalid("state", f"state: {list(s)} is not a reachable state of {task.name}; expected "
+                                   f"{task.state_form} (GET /api/agents/{entry.id}/states lists them)")
     if accrued is None:
         acc = np.zeros(d)
     else:
@@ -158,6 +210,50 @@ def rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, 
         out["policy_value"], undefined = None, str(e).removeprefix("utility: ")
     return {"steps": out["steps"], "return": out["return"], "utility": out["utility"], "final_state": out["final_state"],
             "policy_value": out["policy_value"], "undefined": undefined}
+
+
+def sampled_rollout(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int) -> dict:
+    """The greedy policy's path on a task without an exact model: one real episode of the environment from
+    its seeded reset (``reset(seed=0)``: the listed start) when ``q`` is that start at t = 0 with nothing
+    accrued, the learner choosing by ``utility``. From any other state there is no way to put a generic
+    environment there: no rollout (``note`` says so)."""
+    agent, task = entry.agent, entry.agent.task
+    start = np.asarray(task.observation(task.initial_state()), dtype=np.float64)
+    at_start = (q.t == 0 and not np.any(q.accrued) and np.allclose(np.asarray(q.state, dtype=np.float64), start, atol=1e-6))
+    empty = {"steps": [], "return": q.accrued.tolist(), "utility": None, "final_state": list(q.state),
+             "policy_value": None, "undefined": None}
+    if not at_start:
+        return {**empty, "note": f"{task.name} has no exact model: the greedy path is drawn from the start only "
+                                 f"(one real episode); from here it would need the environment put in this state"}
+    env = task.make_env()
+    obs, _ = env.reset(seed=0)
+    gamma = np.asarray(task.gamma, dtype=np.float64)
+    acc, steps, t, done = np.zeros(task.n_objectives), [], 0, False
+    try:
+        while not done:
+            flat = np.asarray(obs, dtype=np.float32).reshape(-1)
+            scores = agent.scores(flat[None], acc[None], np.array([t]), utilities=[utility], learner=learner)
+            a = int(greedy_actions(scores)[0])
+            if a == UNDEFINED_ACTION:
+                return {**empty, "steps": steps, "return": acc.tolist(), "final_state": flat.tolist(),
+                        "undefined": f"no action has a finite expected utility at t = {t} of the sampled episode"}
+            obs, r, terminated, truncated, _ = env.step(a)
+            r = np.asarray(r, dtype=np.float64).reshape(-1)
+            steps.append({"state": [float(x) for x in flat], "action": a, "reward": r.tolist(), "accrued": acc.tolist(), "t": t})
+            acc = acc + gamma ** t * r
+            t += 1
+            done = terminated or truncated
+    finally:
+        env.close()
+    final = [float(x) for x in np.asarray(obs, dtype=np.float64).reshape(-1)]
+    note = ("one sampled episode of the environment (reset seed 0); the policy's ESR is an average over many: "
+            "`mocdqn evaluate`") if task.stochastic else "the environment's episode from its start (deterministic)"
+    return {"steps": steps, "return": acc.tolist(), "utility": _finite(utility(torch.as_tensor(acc, dtype=torch.float64))),
+            "final_state": final, "policy_value": None, "undefined": None, "sampled": True, "note": note}
+
+
+NO_OPTIMUM = {"value": None, "first_action": None, "trajectory": {"states": [], "actions": [], "final_state": None},
+              "final_return": [], "worst": None, "no_exact_model": True}
 
 
 def greedy_policy_value(entry: AgentEntry, q: Query, utility: mocdqn.Utility, learner: int, decisions: LRU) -> float | None:
@@ -408,6 +504,12 @@ class DistributionService:
         ukey = utility_key(u)
         rkey = (entry.token, idx, ukey, q.state, q.acc_key, q.t)
         roll = self.rollouts.get(rkey) if cached else None
+        if not task.has_exact_model:
+            if roll is None:
+                with entry.lock, torch.inference_mode():
+                    roll = sampled_rollout(entry, q, u, idx)
+                self.rollouts.put(rkey, roll)
+            return roll
         pkey = (entry.token, idx, ukey)
         if roll is None and cached and prefetch and self.prefetched.get(pkey) is None and self._second_state(pkey, rkey):
             # a second state under this (agent, learner, utility): the user is browsing states, not
@@ -457,20 +559,24 @@ class DistributionService:
             if q.include_probs:
                 row["probs"] = np.round(dist.probs[a], PROB_DECIMALS).tolist()
             actions.append(row)
-        terminal = q.state in task.graph().terminal
+        exact = task.has_exact_model
+        terminal = exact and q.state in task.graph().terminal
         roll = self.greedy_rollout(entry, q, u, idx, cached=cached, prefetch=True)
-        if terminal:
-            opt = None
-        elif cached:
-            opt = self.oracles.optimum(task, u, q.state, q.accrued, q.t)
+        if not exact:
+            optimum, truth = dict(NO_OPTIMUM), None
         else:
-            opt = uncached_optimum(mocdqn.make_task(**task.to_json()), u, q.state, q.accrued, q.t)
-        optimum = optimum_json(opt, q, u, task)
-        with entry.lock, torch.inference_mode():
-            try:
-                truth = None if terminal else true_distributions(entry, q, dist, self.decisions if cached else LRU(4096))
-            except UndefinedGreedyAction:   # the answering learner's own utility is undefined after some action
-                truth = None
+            if terminal:
+                opt = None
+            elif cached:
+                opt = self.oracles.optimum(task, u, q.state, q.accrued, q.t)
+            else:
+                opt = uncached_optimum(mocdqn.make_task(**task.to_json()), u, q.state, q.accrued, q.t)
+            optimum = optimum_json(opt, q, u, task)
+            with entry.lock, torch.inference_mode():
+                try:
+                    truth = None if terminal else true_distributions(entry, q, dist, self.decisions if cached else LRU(4096))
+                except UndefinedGreedyAction:   # the answering learner's own utility is undefined after some action
+                    truth = None
         return {
             "agent": entry.id, "learner": idx, "learner_utility": dist.learner_utility.to_json(),
             "utility": u.to_json(), "utility_spec": u.spec, "answered_by": dist.answered_by,
@@ -481,6 +587,7 @@ class DistributionService:
             "actions": actions, "greedy_action": dist.greedy_action, "rollout": roll,
             "greedy_undefined": greedy_undefined(dist, terminal, roll),
             "optimum": optimum, "attains": attains_optimum(roll["policy_value"], optimum["value"]), "terminal": terminal,
+            "exact_model": exact,
             "utility_map": utility_map(dist, task, q.pair), "truth": truth,
             "thresholds": threshold_odds(dist, task, truth),
             "caveats": support_caveats(task, support, u, q) + ([dist.caveat] if dist.caveat else []),
@@ -526,6 +633,15 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
         probs = agent.probs(x, idx).double().numpy()                                      # [B, A, K]
     greedy = greedy_actions(scores).tolist()     # UNDEFINED_ACTION where no legal action has a finite E[u]
     legal = agent.legal(obs).numpy()
+    if not task.has_exact_model:      # no oracle to judge the decisions by: the greedy actions alone
+        out = [{"id": r["id"], "state": r["state"], "accrued": r["accrued"], "t": r["t"],
+                "greedy_action": None if a == UNDEFINED_ACTION else int(a), "optimal_actions": None,
+                "action_values": None, "expected_utility": [_finite(x) for x in s.tolist()], "regret": None,
+                "optimal": None, "critic_tv": None} for r, a, s in zip(rows, greedy, scores)]
+        return {"agent": entry.id, "learner": idx, "answered_by": dist.answered_by, "utility_spec": u.spec,
+                "action_names": list(task.action_names), "states": out, "exact_model": False,
+                "summary": {"states": len(out), "optimal": None, "worst_regret": None, "worst_state": None,
+                            "median_critic_tv": None, "worst_critic_tv": None, "worst_critic_state": None}}
     # the critic's error on each greedy action: its learned distribution against the truth (the action,
     # then the learner's own greedy policy); none where the greedy action is undefined
     defined = [k for k, a in enumerate(greedy) if a != UNDEFINED_ACTION]
@@ -584,10 +700,13 @@ def sweep_point(service: DistributionService, entry: AgentEntry, q: Query, u: mo
     agent, task = entry.agent, entry.agent.task
     uq = Query(q.state, q.accrued, q.t, u.to_json(), q.learner, q.pair)
     dist = service.learned(entry, uq)
-    terminal = q.state in task.graph().terminal
+    terminal = task.has_exact_model and q.state in task.graph().terminal
     roll = service.greedy_rollout(entry, uq, dist.utility, dist.learner)
-    opt = None if terminal else service.oracles.optimum(task, dist.utility, q.state, q.accrued, q.t)
-    optimum = optimum_json(opt, uq, dist.utility, task)
+    if task.has_exact_model:
+        opt = None if terminal else service.oracles.optimum(task, dist.utility, q.state, q.accrued, q.t)
+        optimum = optimum_json(opt, uq, dist.utility, task)
+    else:
+        optimum = dict(NO_OPTIMUM)
     value_opt, value_roll = optimum["value"], roll["utility"]
     attains = attains_optimum(roll["policy_value"], value_opt)
     return {

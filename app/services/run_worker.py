@@ -46,7 +46,9 @@ def evaluation_row(step: int, evals) -> dict:
     for e in evals:
         frac = e.fraction_greedy
         rows.append({"learner": e.learner, "utility": e.utility, "esr": float(e.greedy.esr),
-                     "optimum": float(e.optimum), "fraction": float(frac) if math.isfinite(frac) else None})
+                     "optimum": None if e.optimum is None else float(e.optimum),
+                     "ci95": float(e.greedy.ci95) if math.isfinite(e.greedy.ci95) else None,
+                     "fraction": float(frac) if frac is not None and math.isfinite(frac) else None})
     return {"steps": int(step), "learners": rows}
 
 

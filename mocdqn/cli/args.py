@@ -38,7 +38,14 @@ def ints(name: str, text: str | None) -> list[int] | None:
 
 def add_task_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("env", help=f"environment: {', '.join(environment_names())} (alias dst), or its Gymnasium id: "
-                              f"{', '.join(gym_ids())}")
+                              f"{', '.join(gym_ids())} (these have exact models); or any other registered "
+                              f"MO-Gymnasium id with discrete actions, e.g. resource-gathering-v0, four-room-v0, "
+                              f"mo-mountaincar-v0 (Monte-Carlo evaluation, encoding and support derived)")
+    p.add_argument("--env-kwargs", metavar="JSON", default=None,
+                   help="keyword arguments of mo_gymnasium.make, a JSON object, e.g. '{\"depth\": 6}'")
+    p.add_argument("--stochastic", default=None, action=argparse.BooleanOptionalAction,
+                   help="declare a Gymnasium environment (stochastic or deterministic) instead of letting its probe "
+                        "decide (evaluation runs one greedy episode of a deterministic one)")
     p.add_argument("--objectives", help="objective indices to keep, e.g. 0,1,2 (fruit-tree; default 0,1,2)")
     p.add_argument("--map", help="deep-sea-treasure map: default, concave, mirrored, mocac")
     p.add_argument("--gamma", help="discount, one value or one per objective (default per environment)")
@@ -49,8 +56,17 @@ def task_from_args(args):
     gamma = floats("gamma", args.gamma)
     if gamma is not None and len(gamma) == 1:
         gamma = gamma[0]
+    env_kwargs = None
+    text = getattr(args, "env_kwargs", None)
+    if text is not None:
+        try:
+            env_kwargs = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise CLIError(f"env-kwargs: not JSON ({e.msg} at character {e.pos}): {text!r}") from None
+        if not isinstance(env_kwargs, dict):
+            raise CLIError(f"env-kwargs: must be a JSON object of keyword arguments, got {text!r}")
     return make_task(args.env, objectives=ints("objectives", args.objectives), map=args.map, gamma=gamma,
-                     horizon=args.horizon)
+                     horizon=args.horizon, env_kwargs=env_kwargs, stochastic=getattr(args, "stochastic", None))
 
 
 def _shown(value: Any) -> str:

@@ -42,6 +42,5 @@ def cmd_evaluate(args) -> int:
     print(f"{args.dir}: {agent.algorithm} on {agent.task.name} ({', '.join(agent.task.objective_names)}), {agent.steps} steps")
     for ev in evals:
         who = "utility" if args.utility else "probe" if agent.conditioning is not None else "learner"
-        print(f"{who} {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f} ({ev.fraction_greedy:.4f} of optimum "
-              f"{ev.optimum:.4f}), softmax ESR {ev.softmax.esr:.4f} ({ev.fraction_softmax:.4f}), {args.episodes} episodes")
+        print(f"{who} {ev.learner} [{ev.utility}]: {ev.describe()}, {args.episodes} episodes")
     return 0

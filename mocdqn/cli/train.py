@@ -84,6 +84,8 @@ def cmd_train(args) -> int:
         return _train_baseline(args, task, utilities[0], algo)
     config = config_from_args(args, task)
     support = support_from_args(args, task)
+    if task.support_note and not (args.v_min or args.v_max or args.atoms):
+        print("support (derived; stored in the checkpoint):\n  " + "\n  ".join(task.support_note))
     if args.resume and args.overwrite:
         raise CLIError("overwrite: give --resume (continue the run in --out) or --overwrite (start over), not both")
     held = Path(args.out) / "config.json"
@@ -119,8 +121,10 @@ def cmd_train(args) -> int:
         print(f"conditioned on {conditioning.spec}; evaluated at {len(result.evaluations)} probe utilities:")
     for ev in result.evaluations:
         who = "probe" if conditioning is not None else "learner"
-        print(f"{who} {ev.learner} [{ev.utility}]: greedy ESR {ev.greedy.esr:.4f}, softmax ESR {ev.softmax.esr:.4f}, "
-              f"optimum {ev.optimum:.4f}, fraction {ev.fraction_greedy:.4f}")
+        print(f"{who} {ev.learner} [{ev.utility}]: {ev.describe()}")
+    warning = result.clipped_warning(task.objective_names)
+    if warning:
+        print(warning, file=sys.stderr)
     print(f"checkpoint: {args.out} ({result.agent.steps} steps)")
     return EXIT_INTERRUPTED if result.interrupted else 0
 
@@ -132,13 +136,11 @@ def _train_baseline(args, task, u, algo: str) -> int:
 
     def on_eval(step: int, evals) -> None:
         for ev in evals:
-            print(f"step {step}: greedy ESR {ev.greedy.esr:.4f} ({ev.fraction_greedy:.4f} of the optimum "
-                  f"{ev.optimum:.4f})", flush=True)
+            print(f"step {step}: {ev.describe()}", flush=True)
 
     result = train_baseline(algo, task, u, args.steps, args.seed, on_eval=on_eval, eval_every=eval_every)
     if out is not None:
         write_baseline_logs(out, algo, task, u, args.steps, args.seed, result.history)
     (last,) = result.evaluations
-    print(f"{algo} [{u.spec}]: greedy ESR {last.greedy.esr:.4f}, optimum {last.optimum:.4f}, "
-          f"fraction {last.fraction_greedy:.4f}" + (f"; logs in {out}" if out else ""))
+    print(f"{algo} [{u.spec}]: {last.describe()}" + (f"; logs in {out}" if out else ""))
     return 0

@@ -162,6 +162,36 @@ def project(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
     return p.reshape(probs.shape)
 
 
+def clipped_mass(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor, support: Support) -> torch.Tensor:
+    """How much of ``r + discount * Z`` falls outside the grid, per objective: ``[d, 2]`` float64, the
+    mass below ``V_MIN_j`` (column 0) and above ``V_MAX_j`` (column 1), summed over the rows (and groups).
+
+    The projection puts that mass on the edge atom (it is not lost, but the distribution it stands for
+    is wrong there): a support that holds every return the task can pay has none. ``probs``,
+    ``rewards``, ``discounts`` as in :func:`project`; each objective is read from its marginal.
+
+    >>> s = Support(v_min=[0], v_max=[1], n_atoms=[3])
+    >>> clipped_mass(torch.tensor([[.5, .25, .25]]), torch.tensor([[0.75]]), torch.tensor([[1.]]), s).tolist()
+    [[0.0, 0.5]]
+    """
+    G = probs.shape[0] if probs.dim() == 3 else 1
+    B, K = probs.shape[-2:]
+    n = support.n_atoms
+    p = probs.reshape(G, B, *n).double()
+    r = rewards.detach().double()
+    g = discounts.detach().double()
+    out = torch.zeros(len(n), 2, dtype=torch.float64)
+    for j in range(len(n)):
+        others = tuple(2 + k for k in range(len(n)) if k != j)
+        marginal = p.sum(dim=others) if others else p                                # [G, B, n_j]
+        z = torch.as_tensor(support.axis(j), dtype=torch.float64)
+        shifted = r[:, j, None] + g[:, j, None] * z[None]                            # [B, n_j]
+        tol = 1e-9 * max(1.0, abs(support.v_min[j]), abs(support.v_max[j]))
+        out[j, 0] = (marginal * (shifted < support.v_min[j] - tol)[None]).sum()
+        out[j, 1] = (marginal * (shifted > support.v_max[j] + tol)[None]).sum()
+    return out
+
+
 def project_points(points: torch.Tensor, weights: torch.Tensor, support: Support) -> torch.Tensor:
     """Multilinear split of a weighted point set onto the grid.
 

@@ -15,6 +15,7 @@ from importlib.metadata import entry_points
 
 import gymnasium
 
+from .generic import GymTask, NoExactModel
 from .task import Environment, Model, ModelGraph, Task, TaskError, environment, environment_names, gym_ids, make_task, register
 from .wrappers import KeepObjectives
 
@@ -30,6 +31,8 @@ REGISTERED_IDS = tuple(sorted(env_id for env_id in gymnasium.registry if env_id.
 __all__ = [
     "REGISTERED_IDS",
     "Environment",
+    "GymTask",
+    "NoExactModel",
     "KeepObjectives",
     "Model",
     "ModelGraph",

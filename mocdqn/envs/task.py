@@ -12,6 +12,7 @@ when the package is imported, so adding an environment touches that folder only.
 
 from __future__ import annotations
 
+import json
 import threading
 import warnings
 from collections import deque
@@ -116,6 +117,10 @@ class Environment:
 
 
 _ENVIRONMENTS: dict[str, Environment] = {}
+
+#: How `make_task` builds the task of a Gymnasium environment it has no exact model of: set by
+#: :mod:`mocdqn.envs.generic` when it is imported (``{"make": make_gym_task}``).
+_GENERIC: dict[str, Callable[..., Task]] = {}
 
 
 def register(env: Environment) -> Environment:
@@ -232,6 +237,17 @@ class Task:
         out = np.zeros((index.shape[0], self.n_features), dtype=np.float32)
         out[np.arange(index.shape[0]), index] = 1.0
         return out
+
+    @property
+    def has_exact_model(self) -> bool:
+        """Whether the task has an exact model (the oracle, the walks, the drawn layout): the modelled
+        environments do; a :class:`~mocdqn.envs.generic.GymTask` does not."""
+        return True
+
+    @property
+    def support_note(self) -> list[str]:
+        """Why the default support is what it is (a modelled environment's is tuned by hand: none)."""
+        return []
 
     @property
     def deterministic(self) -> bool:
@@ -412,6 +428,9 @@ def make_task(
     map: str | None = None,
     gamma: float | Sequence[float] | str | None = None,
     horizon: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    stochastic: bool | None = None,
+    derived: Mapping[str, Any] | None = None,
 ) -> Task:
     """Validate the parameters and build a `Task`; raises `TaskError` naming the bad parameter.
 
@@ -428,10 +447,34 @@ def make_task(
             "mirrored", "mocac").
         gamma: one discount for all objectives or one per kept objective, each in (0, 1] (also "0.9" or
             "0.9,0.99"). Default: toy 1.0, fruit-tree 0.99, deep-sea-treasure 1.0.
-        horizon: truncate episodes at this many steps. Default: toy 2, fruit-tree 7, deep-sea-treasure 100.
+        horizon: truncate episodes at this many steps. Default: toy 2, fruit-tree 7, deep-sea-treasure 100;
+            another Gymnasium environment: its registered time limit, else 200.
+        env_kwargs: keyword arguments of ``mo_gymnasium.make`` for a Gymnasium id. An id of one of the
+            modelled environments made with other keyword arguments than its model assumes is trained as
+            any other Gymnasium environment (no exact model).
+        stochastic: declare whether a Gymnasium environment without an exact model is stochastic (default:
+            its probe decides, :mod:`mocdqn.envs.generic`); the modelled environments declare it themselves.
+        derived: what a `GymTask`'s probe derived (its recipe's ``derived``; a loaded checkpoint passes it).
+
+    Any other registered Gymnasium id with discrete actions and a vector reward (``resource-gathering-v0``,
+    ``four-room-v0``, ``mo-mountaincar-v0``, ...) or an env object made from one becomes a
+    :class:`~mocdqn.envs.generic.GymTask`: encoding and support derived from the environment, no exact model.
     """
+    unmodelled = False       # an env object that is not exactly one of the modelled environments
     if isinstance(name, gym.Env):
-        name, map = _from_env_object(name, map)
+        name, map, given_kwargs = _from_env_object(name, map)
+        if given_kwargs is not None:
+            if env_kwargs is not None and dict(env_kwargs) != given_kwargs:
+                raise TaskError(f"env_kwargs: the env object was made with {given_kwargs!r}; "
+                                f"got env_kwargs={dict(env_kwargs)!r} as well")
+            env_kwargs, unmodelled = given_kwargs, True
+    if isinstance(name, str) and name.strip() in gym.registry and (unmodelled or _generic(name.strip(), env_kwargs, derived)):
+        if map is not None:
+            raise TaskError(f"map: only the modelled environments have maps, got map={map!r} for {name.strip()}")
+        return _GENERIC["make"](name.strip(), env_kwargs=env_kwargs, objectives=objectives, gamma=gamma, horizon=horizon,
+                             stochastic=stochastic, derived=derived)
+    if derived is not None or stochastic is not None:
+        raise TaskError(f"stochastic: {name} has an exact model, which declares its own dynamics")
     by_id = _from_gym_id(name)
     if by_id is not None:
         canonical, id_map = by_id
@@ -469,27 +512,55 @@ def gym_ids() -> dict[str, tuple[str, str | None]]:
     return out
 
 
-def _from_env_object(env: gym.Env, map: Any) -> tuple[str, Any]:
-    """An env object -> its Gymnasium id (and the map it implies), when it is one of the environments this
-    version has an exact model of, made with the keyword arguments that model assumes."""
+def _from_env_object(env: gym.Env, map: Any) -> tuple[str, Any, dict | None]:
+    """An env object -> its Gymnasium id, the map it implies and, when it is not exactly one of the modelled
+    environments (another id, or other keyword arguments than the model assumes), the keyword arguments it
+    was made with (None: the modelled task)."""
     spec = env.spec or env.unwrapped.spec
     env_id = spec.id if spec is not None else None
-    known = gym_ids().get(env_id) if env_id else None
+    if env_id is None or env_id not in gym.registry:
+        raise TaskError(f"env: an environment of class {type(env.unwrapped).__name__} without a registered Gymnasium id; "
+                        f"register it (gymnasium.register) and pass the id, or make it with mo_gymnasium.make")
+    given = {k: v for k, v in dict(spec.kwargs or {}).items()}
+    registered = dict(gym.spec(env_id).kwargs or {})
+    extra = {k: v for k, v in given.items() if k not in registered or not _same_kwarg(v, registered[k])}
+    known = gym_ids().get(env_id)
     if known is None:
-        what = f"a {env_id} environment" if env_id else f"an environment of class {type(env.unwrapped).__name__} (no Gymnasium id)"
-        raise TaskError(f"env: {what}; this version trains only on the environments it has an exact model of: "
-                        f"{', '.join(environment_names())} (Gymnasium ids {', '.join(gym_ids())})")
+        return env_id, map, _jsonable(env_id, extra)
     expected = environment(known[0]).model.env_kwargs
-    # the id's registered keyword arguments, with the ones the exact model sets
-    wanted = {**dict(gym.spec(env_id).kwargs or {}), **expected}
-    given = dict(spec.kwargs or {})
+    wanted = {**registered, **expected}
     differs = sorted(k for k in set(wanted) | set(given)
                      if k not in given or k not in wanted or not _same_kwarg(given[k], wanted[k]))
     if differs:
-        said = ", ".join(f"{k}={given[k]!r}" if k in given else f"{k} unset (the environment's own default)" for k in differs)
-        model = ", ".join(f"{k}={v!r}" for k, v in expected.items()) or "its registered keyword arguments"
-        raise TaskError(f"env: {env_id} made with {said}; mocdqn's exact model of {known[0]} is {env_id} with {model}")
-    return env_id, map
+        return env_id, map, _jsonable(env_id, extra)
+    return env_id, map, None
+
+
+def _jsonable(env_id: str, kwargs: dict) -> dict:
+    out = {}
+    for k, v in kwargs.items():
+        v = v.tolist() if isinstance(v, np.ndarray) else v
+        try:
+            json.dumps(v)
+        except TypeError:
+            raise TaskError(f"env: {env_id} was made with {k}={v!r}, which is not a JSON value; mocdqn stores an env's "
+                            f"keyword arguments in its checkpoints, so make it with JSON values") from None
+        out[k] = v
+    return out
+
+
+def _generic(env_id: str, env_kwargs: Mapping | None, derived: Mapping | None) -> bool:
+    """Whether a registered id is trained without an exact model: it has none, or it is asked with keyword
+    arguments other than its model's, or its recipe says so."""
+    if derived is not None:
+        return True
+    known = gym_ids().get(env_id)
+    if known is None:
+        return True
+    if not env_kwargs:
+        return False
+    expected = environment(known[0]).model.env_kwargs
+    return any(k not in expected or not _same_kwarg(v, expected[k]) for k, v in dict(env_kwargs).items())
 
 
 def _same_kwarg(a: Any, b: Any) -> bool:

@@ -22,6 +22,7 @@ import datetime as _dt
 import hashlib
 import json
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,7 @@ from ..learn.config import Config, ConfigError
 from ..learn.network import DistributionNetwork
 from ..utilities import UtilityError, condition
 from ..utilities import utility as make_utility
+from ..utilities.utility import python_functions
 from ..version import __version__
 from .files import atomic_write_bytes
 
@@ -161,21 +163,29 @@ def read_config(directory: str | Path) -> dict:
     return config
 
 
-def load(directory: str | Path) -> Agent:
-    """Load an agent from a checkpoint directory written by :func:`save`."""
-    agent, _ = load_with_target(directory)
+def load(directory: str | Path, *, utilities: Mapping[str, Callable] | None = None) -> Agent:
+    """Load an agent from a checkpoint directory written by :func:`save`.
+
+    ``utilities``: ``{"python:<name>": fn}``, the Python functions of an agent trained with utilities given
+    as functions (config.json records only their names; no code is imported from a file): each is
+    checked again and takes its recorded name. Without it such a checkpoint is refused, naming the function.
+    """
+    agent, _ = load_with_target(directory, utilities=utilities)
     return agent
 
 
-def load_with_target(directory: str | Path) -> tuple[Agent, DistributionNetwork | None]:
-    """Load the agent and, when the checkpoint has it, the target network (for resuming)."""
+def load_with_target(directory: str | Path, *, utilities: Mapping[str, Callable] | None = None
+                     ) -> tuple[Agent, DistributionNetwork | None]:
+    """Load the agent and, when the checkpoint has it, the target network (for resuming); ``utilities``: as
+    :func:`load`."""
     directory = Path(directory)
+    functions = python_functions(utilities, "utilities")
     cfg = read_config(directory)
     cpath = directory / CONFIG_NAME
     try:
         task = make_task(**cfg["task"])
         support = Support.from_json(cfg["support"])
-        utilities = [make_utility(u, n_objectives=task.n_objectives) for u in cfg["utilities"]]
+        utilities = [make_utility(u, n_objectives=task.n_objectives, functions=functions) for u in cfg["utilities"]]
         config = Config.from_json(cfg["config"])
         conditioning = None if cfg.get("conditioning") is None else condition(cfg["conditioning"], task.n_objectives)
     except (TaskError, SupportError, UtilityError, ConfigError, TypeError) as e:

@@ -73,7 +73,7 @@ class MetricsLogger:
         self._csv = csv.writer(self._csv_file)
         if new_csv:
             self._csv.writerow(["step", "learner", "utility", "esr_greedy", "esr_softmax", "optimum",
-                                "fraction_greedy", "fraction_softmax", "wall_clock_s",
+                                "fraction_greedy", "fraction_softmax", "wall_clock_s", "ci95_greedy", "ci95_softmax",
                                 *[f"greedy_return_{n}" for n in self.objective_names]])
         self._start = time.perf_counter() - wall_clock_offset
         self._tb = None
@@ -97,11 +97,13 @@ class MetricsLogger:
         wall = round(time.perf_counter() - self._start, 3)
         for ev in evaluations:
             self._csv.writerow([step, ev.learner, ev.utility, ev.greedy.esr, ev.softmax.esr, ev.optimum,
-                                ev.fraction_greedy, ev.fraction_softmax, wall, *ev.greedy.mean_return])
+                                ev.fraction_greedy, ev.fraction_softmax, wall, ev.greedy.ci95, ev.softmax.ci95,
+                                *ev.greedy.mean_return])
             prefix = "eval" if len(evaluations) == 1 else f"eval/learner{ev.learner}"
             self.log(step, {f"{prefix}/esr_greedy": ev.greedy.esr, f"{prefix}/esr_softmax": ev.softmax.esr,
                             f"{prefix}/optimum": ev.optimum, f"{prefix}/fraction_greedy": ev.fraction_greedy,
                             f"{prefix}/fraction_softmax": ev.fraction_softmax, f"{prefix}/utility": ev.utility,
+                            f"{prefix}/ci95_greedy": ev.greedy.ci95,
                             **{f"{prefix}/greedy_return/{n}": x for n, x in zip(self.objective_names, ev.greedy.mean_return)}})
 
     def close(self) -> None:

@@ -11,9 +11,11 @@ from collections.abc import Mapping
 from dataclasses import fields
 from typing import Annotated, Any, Literal
 
+import gymnasium as gym
 from pydantic import Field
 
 from ..envs import environment, environment_names
+from ..envs.generic import GENERIC_CONFIG
 from .hyperparameters import ConfigError, Real, Whole, docs, hyperparameters
 
 
@@ -109,7 +111,12 @@ def field_docs() -> dict[str, str]:
 def default_config(task_name: str, **overrides: Any) -> Config:
     """The tuned defaults of ``task_name`` (a canonical task name; its folder's ``defaults.py``), with
     ``overrides`` (those not None)."""
-    base = dict(environment(task_name).config) if task_name in environment_names() else {}
+    if task_name in environment_names():
+        base = dict(environment(task_name).config)
+    elif task_name in gym.registry:       # any other Gymnasium environment (mocdqn.envs.generic)
+        base = dict(GENERIC_CONFIG)
+    else:
+        base = {}
     base.update({k: v for k, v in overrides.items() if v is not None})
     known = {f.name for f in fields(Config)}
     unknown = set(base) - known

@@ -201,10 +201,11 @@ def main() -> None:
             B = len(fields["t"])
             batch = Batch(indices=np.zeros(B, dtype=np.int64), actions=np.zeros(B, dtype=np.int64),
                           relabelled=np.zeros(B, dtype=bool), **fields)
+            clipped = torch.zeros(agent.task.n_objectives, 2, dtype=torch.float64)
             with torch.no_grad():
-                out_target[slot, :, :B].copy_(one_step_targets(agent, target, batch, across))
+                out_target[slot, :, :B].copy_(one_step_targets(agent, target, batch, across, clipped=clipped))
                 out_x[slot, :B].copy_(agent.features(batch.obs, batch.accrued, batch.t, batch.theta))
-            reply({"slot": slot})
+            reply({"slot": slot, "clipped": clipped.tolist()})
         except Exception:                               # noqa: BLE001
             reply({"error": traceback.format_exc()})
 
@@ -308,6 +309,8 @@ class TargetProcess:
         msg = self._recv()
         if msg.get("slot") != slot:
             raise RuntimeError(f"target process: expected slot {slot}, got {msg!r}")
+        #: the batch's target mass off the grid, per objective (below, above)
+        self.last_clipped = msg.get("clipped")
         return self._target[slot, :, :B], self._x[slot, :B]
 
     def close(self) -> None:

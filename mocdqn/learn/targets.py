@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..core import project
+from ..core import clipped_mass, project
 from .agent import Agent, expectation, mask_illegal
 from .replay import Batch, ReplayBuffer
 
@@ -67,8 +67,8 @@ def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: tor
 
 def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tensor, next_accrued: torch.Tensor,
                         t_next: torch.Tensor, rewards: torch.Tensor, dones: torch.Tensor,
-                        legal_next: torch.Tensor | None = None, across_learners: bool = False, theta=None
-                        ) -> tuple[torch.Tensor, torch.Tensor]:
+                        legal_next: torch.Tensor | None = None, across_learners: bool = False, theta=None,
+                        clipped: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Alg. 3, lines 4-6, for every learner: bootstrap action and projected target.
 
     Args:
@@ -79,6 +79,8 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
         rewards: ``[B, d]``; dones: ``[B]`` 1 where the episode ended.
         legal_next: ``[B, A]`` legal actions at s', or None (all legal).
         theta: ``[B, dim]`` a conditioned agent's utility parameters per sample, or None.
+        clipped: ``[d, 2]`` float64, or None: the target mass that falls below / above the grid, per
+            objective, is added to it (:func:`~mocdqn.core.clipped_mass`).
     Returns:
         ``a_star [M, B]`` and ``target [M, B, K]``: ``Phi(r + gamma Z(s', a*))`` with
         ``a* = argmax_a E u_m(G'_acc + gamma^(t+1) z)``, ``z ~ p_select(s', a)``.
@@ -89,11 +91,13 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
     p_star = p_next[source, torch.arange(B)[None, :].expand(M, B), a_star]          # [M, B, K]
     discounts = (gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]).expand(B, -1)
     target = project(p_star, rewards, discounts, agent.support)                   # kernels shared by the M learners
+    if clipped is not None:
+        clipped += clipped_mass(p_star, rewards, discounts, agent.support)
     return a_star, target
 
 
 def one_step_targets(agent: Agent, target_net, batch: Batch, across_learners: bool = False,
-                     select_net=None) -> torch.Tensor:
+                     select_net=None, clipped: torch.Tensor | None = None) -> torch.Tensor:
     """The projected one-step Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6) from ``target_net``;
     ``select_net`` (Double DQN) chooses the bootstrap action, else the target network does."""
     gamma = agent.gamma
@@ -106,12 +110,12 @@ def one_step_targets(agent: Agent, target_net, batch: Batch, across_learners: bo
     p_select = torch.softmax(select_net(x_next), dim=-1) if select_net is not None else p_next
     legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
     _, target = categorical_targets(agent, p_next, p_select, next_accrued, t + 1, rewards, dones, legal,
-                                    across_learners=across_learners, theta=batch.theta)
+                                    across_learners=across_learners, theta=batch.theta, clipped=clipped)
     return target
 
 
 def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, batch: Batch, n: int,
-                  across_learners: bool = False) -> torch.Tensor:
+                  across_learners: bool = False, clipped: torch.Tensor | None = None) -> torch.Tensor:
     r"""Multi-step categorical targets ``[M, B, K]``, each learner's cut at its own greedy policy.
 
     From the sampled transition ``(s_0, a_0, r_0, s_1)`` the chain follows the stored
@@ -200,5 +204,7 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
     source, a_star = source_all.gather(1, flat), a_all.gather(1, flat)           # [M, B]
     p_star = p_all[source, flat, a_star]                                           # [M, B, K]
     disc = (gamma[None, None, :] ** h[:, :, None].to(gamma.dtype)) * (~ended)[:, :, None].to(gamma.dtype)
+    if clipped is not None:
+        clipped += clipped_mass(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1), agent.support)
     return project(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1),
                    agent.support).reshape(M, B, K)

@@ -87,6 +87,9 @@ class Trainer:
         self.gradient_steps = 0
         self.total_steps = 1  # set by run(); used by the exploration schedule
         self.last_stats: UpdateStats | None = None
+        #: target mass off the grid per objective (below, above), summed since the last clipped_fraction()
+        self.clipped = torch.zeros(agent.task.n_objectives, 2, dtype=torch.float64)
+        self.clipped_rows = 0
         self._pool: ThreadPoolExecutor | None = None        # the second thread of update_overlapped
         self._ahead: tuple[Batch, torch.Tensor, torch.Tensor] | None = None
         self._worker = None                                  # the targets' process (start_target_process)
@@ -204,14 +207,51 @@ class Trainer:
 
     # --------------------------------------------------------------- update
     def targets(self, batch: Batch) -> torch.Tensor:
-        """The projected Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6), from the target network."""
+        """The projected Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6), from the target network;
+        the target mass that falls off the grid goes into :attr:`clipped`."""
         agent, cfg = self.agent, self.config
+        self.clipped_rows += agent.n_learners * len(batch.t)
         with torch.no_grad():
             if cfg.n_step > 1:
                 return nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
-                                     self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all")
+                                     self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all", clipped=self.clipped)
             return one_step_targets(agent, self.target, batch, cfg.bootstrap_from == "all",
-                                    select_net=agent.network if cfg.double_dqn else None)
+                                    select_net=agent.network if cfg.double_dqn else None, clipped=self.clipped)
+
+    def visited_states(self, n: int = 300) -> list[dict]:
+        """Up to ``n`` decision points the behaviour visited, ``{"obs", "accrued", "t"}``: rows spread evenly over
+        the replay (duplicates dropped; the start first). What the dashboard lists for a task without an exact
+        model, whose states it cannot enumerate."""
+        size = len(self.replay)
+        task = self.agent.task
+        start = np.asarray(task.observation(task.initial_state()), dtype=np.float32).reshape(-1)
+        out = [{"obs": start.tolist(), "accrued": [0.0] * task.n_objectives, "t": 0}]
+        seen = {(tuple(np.round(start, 6)), (0.0,) * task.n_objectives, 0)}
+        if size:
+            rows = np.unique(np.linspace(0, size - 1, num=min(size, 4 * n)).astype(np.int64))
+            for i in rows:
+                obs = self.replay.obs[i].reshape(-1)
+                acc = self.replay.accrued[i].astype(np.float64)
+                key = (tuple(np.round(obs, 6)), tuple(np.round(acc, 6)), int(self.replay.t[i]))
+                if key in seen:
+                    continue
+                seen.add(key)
+                out.append({"obs": [float(x) for x in obs], "accrued": [round(float(x), 6) for x in acc],
+                            "t": int(self.replay.t[i])})
+        if len(out) > n:            # evenly thinned, the start kept
+            keep = np.unique(np.linspace(0, len(out) - 1, num=n).astype(np.int64))
+            out = [out[k] for k in keep]
+        return out
+
+    def clipped_fraction(self, reset: bool = True) -> np.ndarray:
+        """``[d, 2]``: the fraction of the Bellman targets' mass that fell below / above the support, per
+        objective, over the targets computed since the last reset (0 with none): the support is too small
+        for the returns where it is not 0."""
+        out = self.clipped.numpy() / max(self.clipped_rows, 1)
+        if reset:
+            self.clipped.zero_()
+            self.clipped_rows = 0
+        return out.copy()
 
     @property
     def overlapping(self) -> bool:
@@ -276,6 +316,12 @@ class Trainer:
             return self._worker is not None
         if mode == "auto" and (steps is None or steps < target_worker.AUTO_MIN_STEPS):
             return False
+        if any(u.is_python for u in self.agent.utilities):
+            # another interpreter cannot rebuild a utility given as a Python function from its description
+            if mode == "on":
+                raise RuntimeError("targets_process='on': a utility given as a Python function cannot be rebuilt in "
+                                   "another process; use targets_process 'auto' or 'off'")
+            return False
         try:
             self._worker = target_worker.TargetProcess(self.agent, self.target, self.config.batch_size)
         except Exception as e:                                    # e.g. inside a daemonic process
@@ -312,6 +358,8 @@ class Trainer:
             self._worker_lost(e)
             return self._prepare(batch)
         if self._worker_checked:
+            self.clipped += torch.as_tensor(self._worker.last_clipped, dtype=torch.float64)
+            self.clipped_rows += self.agent.n_learners * len(batch.t)
             return target, x
         own_target, own_x = self._prepare(batch)
         if torch.equal(own_target, target) and torch.equal(own_x, x):

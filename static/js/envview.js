@@ -98,7 +98,8 @@ export class EnvView {
     this.container.replaceChildren();
     this.svg = el("svg", { class: `env-svg env-${layout.kind}`, role: "group",
       "aria-label": `environment (${layout.kind}): arrow keys move between states, Enter selects` }, this.container);
-    const draw = { grid: () => this.drawGrid(), graph: () => this.drawGraph(), tree: () => this.drawTree() }[layout.kind];
+    const draw = { grid: () => this.drawGrid(), graph: () => this.drawGraph(), tree: () => this.drawTree(),
+      embedding: () => this.drawEmbedding() }[layout.kind];
     if (!draw) {
       this.container.textContent = `unknown layout kind ${layout.kind}`;
       return;
@@ -118,7 +119,74 @@ export class EnvView {
     this.addArrowDefs();
     this.nodes = new Map([...this.svg.querySelectorAll(".state")].map((node) => [node.dataset.state, node]));
     this.setTabStop(this.selected && this.nodes.has(this.selected) ? this.selected : this.nodes.keys().next().value);
+    if (layout.kind === "embedding") this.drawVisitedList();
     if (this.selected) this.setSelected(this.selected);
+  }
+
+  /**
+   * A task without an exact model: its visited states as points of their 2-D embedding (the first two
+   * principal components of the network's encoding of the observations), coloured by time.
+   */
+  drawEmbedding() {
+    const [W, H, pad] = [520, 320, 16];
+    this.svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
+    this.labels = [];
+    const points = this.layout.points || [];
+    const xs = points.map((p) => p.x);
+    const ys = points.map((p) => p.y);
+    const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
+    const sx = (x) => (x1 > x0 ? pad + ((x - x0) / (x1 - x0)) * (W - 2 * pad) : W / 2);
+    const sy = (y) => (y1 > y0 ? H - pad - ((y - y0) / (y1 - y0)) * (H - 2 * pad) : H / 2);
+    const tMax = Math.max(1, ...points.map((p) => p.t));
+    const byId = new Map(this.states.map((s) => [s.id, s]));
+    const [e1, e2] = (this.layout.explained || [0, 0]).map((e) => Math.round(100 * e));
+    el("text", { x: pad, y: 12, class: "embedding-axis" }, this.svg).textContent =
+      `PCA of the visited observations: PC1 ${e1} %, PC2 ${e2} % of the variance; colour: time step`;
+    for (const p of points) {
+      const [x, y] = [sx(p.x), sy(p.y)];
+      this.positions.set(p.id, [x, y]);
+      const g = el("g", { class: "node embedding-point" }, this.svg);
+      el("circle", { cx: x, cy: y, r: 9, class: "hit" }, g);
+      const hue = 220 - Math.round((200 * p.t) / tMax);
+      el("circle", { cx: x, cy: y, r: 4.5, class: "body", style: `fill: hsl(${hue} 70% 50%)` }, g);
+      const state = byId.get(p.id);
+      if (state) this.selectable(g, p.id, state.label);
+    }
+    return 18;
+  }
+
+  /** The visited states as a searchable list (by id, observation, time): the keyboard's and the search's way in. */
+  drawVisitedList() {
+    const box = document.createElement("div");
+    box.className = "visited-list";
+    const search = document.createElement("input");
+    Object.assign(search, { type: "search", id: "visited-search", placeholder: "search visited states (id, numbers, t = 3)" });
+    search.setAttribute("aria-label", "search the visited states");
+    const list = document.createElement("select");
+    Object.assign(list, { id: "visited-states", size: 8 });
+    list.setAttribute("aria-label", "visited states");
+    const fill = () => {
+      const q = search.value.trim().toLowerCase();
+      list.replaceChildren();
+      for (const s of this.states) {
+        if (q && !s.label.toLowerCase().includes(q) && s.id !== q) continue;
+        const option = document.createElement("option");
+        option.value = s.id;
+        option.textContent = `${s.label} · accrued ${s.accrued.map((x) => Number(x.toPrecision(3))).join(", ")}`;
+        if (s.id === this.selected) option.selected = true;
+        list.append(option);
+      }
+      list.dataset.count = String(list.options.length);
+    };
+    search.addEventListener("input", fill);
+    list.addEventListener("change", () => list.value && this.onSelect(list.value));
+    const note = document.createElement("p");
+    note.className = "visited-note";
+    note.textContent = this.layout.note || "";
+    box.append(note, search, list);
+    this.container.append(box);
+    this.visitedList = list;
+    fill();
   }
 
   /** The one state of the drawing that Tab reaches (a roving tabindex: the others are reached by arrow keys). */
@@ -290,6 +358,7 @@ export class EnvView {
 
   setSelected(stateId) {
     this.selected = stateId;
+    if (this.visitedList && this.visitedList.value !== stateId) this.visitedList.value = stateId;
     if (!this.svg) return;
     for (const node of this.svg.querySelectorAll(".state.selected")) node.classList.remove("selected");
     const node = this.svg.querySelector(`.state[data-state="${CSS.escape(stateId)}"]`);
@@ -299,7 +368,8 @@ export class EnvView {
     const pos = this.positions.get(stateId);
     if (pos && this.markerLayer) {
       // around the state's policy mark (grid arrow, ring), on a white halo: visible on any colour
-      const r = this.layout.kind === "grid" ? CELL / 2 - 1 : this.layout.kind === "tree" ? TREE_SPACING / 2 - 1 : 27;
+      const r = this.layout.kind === "grid" ? CELL / 2 - 1 : this.layout.kind === "tree" ? TREE_SPACING / 2 - 1
+        : this.layout.kind === "embedding" ? 9 : 27;
       const mark = el("g", { class: "selected-mark", "data-state": stateId }, this.markerLayer);
       el("circle", { cx: pos[0], cy: pos[1], r, class: "selected-halo" }, mark);
       el("circle", { cx: pos[0], cy: pos[1], r, class: "selected-ring" }, mark);

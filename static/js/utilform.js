@@ -179,6 +179,18 @@ export class UtilityForm {
         this.container.append(this.scalarControl({ name: range.name, description: "named number (conditioned)", default_doc: "the range's centre" },
           value, range.name, (v) => { this.utility.params[range.name] = v; }, range.name));
       }
+      // every other named number (a threshold, a deadline, a weight) gets a slider and a number field too,
+      // kept in step with the named-numbers text
+      const ranged = new Set(exprRanges.map((r) => r.name));
+      for (const [name, value] of Object.entries(this.utility.params)) {
+        if (name === "expr" || ranged.has(name) || typeof value !== "number") continue;
+        this.container.append(this.scalarControl({ name, description: "named number of the expression", default_doc: String(value) },
+          value, name, (v) => {
+            this.utility.params[name] = v;
+            const text = this.container.querySelector("#utility-named");
+            if (text) text.value = Object.entries(this.utility.params).filter(([k]) => k !== "expr").map(([k, x]) => `${k}=${x}`).join(", ");
+          }, name));
+      }
     }
     if (this.container.querySelector("input[type=range][data-fine-step]")) this.container.append(this.fineControl());
   }

@@ -62,6 +62,7 @@ class LiveServer:
         from app.main import create_app
         from app.settings import Settings
 
+        self.checkpoints_dir = checkpoints_dir
         self.viser = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         settings = Settings(host="127.0.0.1", port=0, viser_port=0, checkpoints_dir=checkpoints_dir)
         app = create_app(settings, viser_server=self.viser)

@@ -288,7 +288,7 @@ def test_train_on_given_atoms_keeps_each_treasure_on_an_atom(capsys, tmp_path):
 
 def test_train_and_optimum_on_a_gymnasium_id(capsys, tmp_path):
     """A registered id of one of the paper's environments names its task (and map); one without an exact
-    model is refused in one line, naming it."""
+    model trains without it (tests/envs/test_generic.py), and the commands that need the model say so in one line."""
     out_dir = tmp_path / "concave"
     code, out, _ = run_main(capsys, "train", "deep-sea-treasure-concave-v0", "--utility", "dst-debt:debt=20,deadline=19",
                             "--steps", "120", "--out", str(out_dir), "--no-progress", "--hidden", "8", "--learning-starts", "50",
@@ -298,7 +298,6 @@ def test_train_and_optimum_on_a_gymnasium_id(capsys, tmp_path):
     assert (agent.task.name, agent.task.map) == ("deep-sea-treasure", "concave")
     code, out, err = run_main(capsys, "optimum", "fruit-tree-v0", "--utility", "product")
     assert code == 0 and out.strip(), err
-    code, out, err = run_main(capsys, "train", "resource-gathering-v0", "--utility", "product", "--steps", "10",
-                              "--out", str(tmp_path / "rg"), "--no-progress")
+    code, out, err = run_main(capsys, "optimum", "resource-gathering-v0", "--utility", "product")
     assert code != 0
-    assert "error: env: 'resource-gathering-v0' is a registered Gymnasium environment" in err and err.count("\n") == 1
+    assert "error: transitions: resource-gathering-v0 has no exact model in mocdqn" in err and err.count("\n") == 1

@@ -8,7 +8,7 @@ import mo_gymnasium
 import pytest
 
 import mocdqn
-from mocdqn.envs import TaskError, gym_ids, make_task
+from mocdqn.envs import GymTask, TaskError, gym_ids, make_task
 from mocdqn.utilities import utility
 
 ID_TASKS = {
@@ -53,24 +53,21 @@ def test_an_env_object_made_from_a_known_id_is_its_task(env_id, kwargs):
     assert make_task(made(env_id, **kwargs)) == make_task(name, map=map_)
 
 
-def test_an_env_object_the_exact_model_does_not_describe_is_refused_naming_why():
-    # MO-Gymnasium's Fruit-Tree defaults to depth 6; mocdqn's exact model is the paper's depth 7
-    with pytest.raises(TaskError, match=r"^env: fruit-tree-v0 made with depth unset \(the environment's own default\); "
-                                        r"mocdqn's exact model of fruit-tree is fruit-tree-v0 with depth=7"):
-        make_task(made("fruit-tree-v0"))
-    with pytest.raises(TaskError, match=r"^env: fruit-tree-v0 made with depth=5; "):
-        make_task(made("fruit-tree-v0", depth=5))
-    with pytest.raises(TaskError, match=r"^env: a resource-gathering-v0 environment; this version trains only on the "
-                                        r"environments it has an exact model of"):
-        make_task(made("resource-gathering-v0"))
+def test_an_env_object_the_exact_model_does_not_describe_is_trained_without_it():
+    # MO-Gymnasium's Fruit-Tree defaults to depth 6; mocdqn's exact model is the paper's depth 7: another
+    # depth is any other Gymnasium environment (no exact model), with the keyword arguments it was made with
+    for env, kwargs in ((made("fruit-tree-v0"), {}), (made("fruit-tree-v0", depth=5), {"depth": 5}),
+                        (made("resource-gathering-v0"), {})):
+        task = make_task(env)
+        assert isinstance(task, GymTask) and not task.has_exact_model and task.env_kwargs == kwargs
+    assert make_task("fruit-tree-v0", env_kwargs={"depth": 5}) == make_task(made("fruit-tree-v0", depth=5))
+    with pytest.raises(TaskError, match=r"^env_kwargs: the env object was made with \{'depth': 5\}"):
+        make_task(made("fruit-tree-v0", depth=5), env_kwargs={"depth": 6})
 
 
-def test_a_registered_id_without_an_exact_model_is_refused_as_such():
-    with pytest.raises(TaskError) as info:
-        make_task("four-room-v0")
-    message = str(info.value)
-    assert message.startswith("env: 'four-room-v0' is a registered Gymnasium environment, but this version trains only")
-    assert "fruit-tree-v0" in message and "\n" not in message
+def test_a_registered_id_without_an_exact_model_is_a_task_without_one():
+    task = make_task("four-room-v0")
+    assert isinstance(task, GymTask) and task.name == "four-room-v0" and not task.has_exact_model
     with pytest.raises(TaskError, match=r"^env: unknown environment 'no-such-env-v0'; allowed: .* \(or their Gymnasium ids"):
         make_task("no-such-env-v0")
 

@@ -37,7 +37,10 @@ class ToyMOMDP(gym.Env, EzPickle):
     (u(E[G]) = 6 * 6 = 36) prefers a1: the failure mode of NSW-Q-learning.
 
     ## Observation Space
-    `Discrete(6)`: the index of the current state s0..s5.
+    `Discrete(6)`: the index of the current state s0..s5, returned by `reset` and `step` as a Python
+    `int`, as Gymnasium's toy-text envs do (morl-baselines wraps an `int` observation of a `Discrete`
+    space as `[obs]`, but turns a NumPy scalar into a 0-d tensor, or `torch.Tensor(n)` into n
+    uninitialised numbers, and its networks fail on the shape).
 
     ## Action Space
     `Discrete(2)`: a0 and a1. They differ only in s0. The paper gives s1 and s2 a single action, so
@@ -93,7 +96,7 @@ class ToyMOMDP(gym.Env, EzPickle):
     def reset(self, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._state = 0
-        return np.int64(self._state), {"action_mask": ACTION_MASKS[self._state].copy()}
+        return int(self._state), {"action_mask": ACTION_MASKS[self._state].copy()}
 
     def step(self, action):
         if not self.action_space.contains(action):
@@ -102,7 +105,7 @@ class ToyMOMDP(gym.Env, EzPickle):
         # Draw only where there is a choice, so the random stream is consumed at s2 alone.
         i = 0 if len(outcomes) == 1 else int(self.np_random.choice(len(outcomes), p=[o[0] for o in outcomes]))
         _, self._state, reward, terminated = outcomes[i]
-        return np.int64(self._state), reward, terminated, False, {"action_mask": ACTION_MASKS[self._state].copy()}
+        return int(self._state), reward, terminated, False, {"action_mask": ACTION_MASKS[self._state].copy()}
 
     def render(self):
         if self.render_mode == "ansi":

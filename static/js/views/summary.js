@@ -124,10 +124,12 @@ export function mountSummary(store, actions) {
     greedyPath.dataset.path = greedyIds.join(" ");
     greedyPath.dataset.actions = (rollout.steps || []).map((step) => step.action).join(",");
     const optimum = dist.optimum || {};
-    $("optimum").textContent =
-      optimum.first_action === null || optimum.first_action === undefined
+    $("optimum").textContent = optimum.no_exact_model
+      ? `no exact model: ${dist.rollout?.note || "the environment has no model to solve"}`
+      : optimum.first_action === null || optimum.first_action === undefined
         ? `u(accrued) = ${fmt(optimum.value)}: nothing left to decide`
         : `E[u] = ${fmt(optimum.value)}, first action ${dist.action_names[optimum.first_action]}, return ${fmtVector(optimum.final_return)}`;
+    $("optimum").dataset.exact = optimum.no_exact_model ? "false" : "true";
     $("optimum").dataset.value = String(optimum.value);
     const optimumPathNode = $("optimum-path");
     const trajectory = optimum.trajectory || [];
@@ -148,6 +150,9 @@ export function mountSummary(store, actions) {
         ? "No verdict: the utility is undefined here, so there is no greedy policy to compare with the optimum."
         : `No verdict: the utility is undefined further on (${dist.greedy_undefined}).`;
       attains.className = "verdict-undefined";
+    } else if (optimum.no_exact_model) {
+      attains.textContent = "No verdict: this environment has no exact model (its ESR is Monte-Carlo: mocdqn evaluate).";
+      attains.className = "";
     } else if (dist.attains === null || dist.attains === undefined || !Number.isFinite(policyValue)) {
       attains.textContent = "–";
       attains.className = "";
