@@ -183,6 +183,10 @@ def parse_state(task, text: str):
     if len(values) != size:
         raise CLIError(f"state: {task.name} observations have {size} value(s), got {len(values)}")
     arr = np.asarray(values, dtype=np.asarray(obs).dtype).reshape(shape)
+    if not task.has_exact_model:        # any flattened observation of the right length
+        if not np.all(np.isfinite(arr)):
+            raise CLIError(f"state: {task.name} observations are finite numbers, got {text!r}")
+        return arr
     known = [np.asarray(task.observation(s)) for s in task.states()]
     if not any(np.array_equal(arr, k) for k in known):
         raise CLIError(f"state: {text!r} is not a reachable state of {task.name}")

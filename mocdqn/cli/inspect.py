@@ -29,6 +29,12 @@ def cmd_inspect(args) -> int:
     accrued = floats("accrued", args.accrued)
     t = args.t
     source = "given"
+    if args.truth and not agent.task.has_exact_model:
+        raise CLIError(f"truth: {agent.task.name} has no exact model, so no true distribution to compare with")
+    if (accrued is None or t is None) and not agent.task.has_exact_model:
+        accrued = accrued if accrued is not None else [0.0] * agent.task.n_objectives
+        t = t if t is not None else 0
+        source = "default (no exact model: no greedy path to read them from)"
     if accrued is None or t is None:
         path = greedy_path(agent, utility=args.utility, learner=args.learner)
         hit = next((s for s in path if np.array_equal(np.asarray(s.obs), obs)), None)

@@ -52,7 +52,6 @@ from .task import (
     environment_names,
     quiet_make,
 )
-from .wrappers import KeepObjectives
 
 #: An integer entry of finite bounds with at most this many values is one-hot encoded.
 MAX_ONE_HOT = 32
@@ -395,13 +394,9 @@ class GymTask(Task):
         """Why the default support is what it is, one sentence per objective."""
         return list(json.loads(self.support_json).get("how", []))
 
-    def make_env(self, render_mode: str | None = None) -> gym.Env:
-        """A fresh env truncated at `horizon`, observations flattened, with only the kept objectives."""
-        env = _make(self.name, self.env_kwargs, self.horizon, render_mode)
-        full = int(env.unwrapped.reward_space.shape[0])
-        if self.objectives != tuple(range(full)):
-            env = KeepObjectives(env, objectives=self.objectives)
-        return env
+    def _new_env(self, render_mode: str | None) -> gym.Env:
+        """What `Task.make_env` wraps: the env truncated at `horizon`, its observations flattened."""
+        return _make(self.name, self.env_kwargs, self.horizon, render_mode)
 
     def _model_env(self) -> gym.Env:
         with self._lock:

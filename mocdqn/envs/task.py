@@ -206,11 +206,15 @@ class Task:
 
     def make_env(self, render_mode: str | None = None) -> gym.Env:
         """A fresh env (via `mo_gymnasium.make`) truncated at `horizon` steps, with only the kept objectives."""
-        a = self._adapter
-        env = quiet_make(a.env_id(self.map), render_mode=render_mode, max_episode_steps=self.horizon, **a.env_kwargs)
-        if self.objectives != tuple(range(a.reward_dim)):
+        env = self._new_env(render_mode)
+        if self.objectives != tuple(range(int(env.unwrapped.reward_space.shape[0]))):
             env = KeepObjectives(env, objectives=self.objectives)
         return env
+
+    def _new_env(self, render_mode: str | None) -> gym.Env:
+        """The environment `make_env` wraps: all its objectives, truncated at `horizon`."""
+        a = self._adapter
+        return quiet_make(a.env_id(self.map), render_mode=render_mode, max_episode_steps=self.horizon, **a.env_kwargs)
 
     def _model_env(self) -> gym.Env:
         with self._lock:

@@ -398,18 +398,20 @@ export class EnvView {
     for (const row of rows) {
       const pos = this.positions.get(row.id);
       if (!pos) continue;
-      const kind = row.optimal ? "ok" : "miss";
+      const unjudged = row.optimal === null || row.optimal === undefined;   // no exact model to judge by
+      const kind = unjudged ? "unjudged" : row.optimal ? "ok" : "miss";
       const greedy = actionNames[row.greedy_action] ?? `a${row.greedy_action}`;
-      const best = row.optimal_actions.map((a) => actionNames[a] ?? `a${a}`).join(" or ");
+      const best = (row.optimal_actions || []).map((a) => actionNames[a] ?? `a${a}`).join(" or ");
       const critic = row.critic_tv === null || row.critic_tv === undefined ? "" : `; critic's TV to the truth ${Number(row.critic_tv.toPrecision(2))}`;
-      const text = (row.optimal ? `${row.id}: greedy ${greedy} is optimal` : `${row.id}: greedy ${greedy}, optimal ${best} (regret ${Number(row.regret.toPrecision(3))})`) + critic;
+      const text = unjudged ? `${row.id}: greedy ${greedy} (no exact model to judge it by)`
+        : (row.optimal ? `${row.id}: greedy ${greedy} is optimal` : `${row.id}: greedy ${greedy}, optimal ${best} (regret ${Number(row.regret.toPrecision(3))})`) + critic;
       let mark;
       if (this.layout.kind === "grid") {
         // centred in the cell, inside the selected state's ring
         mark = el("text", { x: pos[0], y: pos[1] + 6, class: `policy-mark ${kind}` }, this.policyLayer);
         mark.textContent = glyph[greedy] ?? greedy.slice(0, 1);
       } else {
-        const r = this.layout.kind === "tree" ? 9 : 23;
+        const r = this.layout.kind === "tree" ? 9 : this.layout.kind === "embedding" ? 7 : 23;
         mark = el("circle", { cx: pos[0], cy: pos[1], r, class: `policy-ring ${kind}` }, this.policyLayer);
       }
       mark.dataset.state = row.id;

@@ -68,3 +68,16 @@ def test_a_visited_state_picked_from_the_list_and_a_threshold_edited(page, live_
         assert page.inner_text("#greedy-action").startswith(api["action_names"][api["greedy_action"]])
         shown.append(action)
     assert_no_console_errors(page)
+
+
+def test_the_policy_map_of_an_environment_without_a_model_marks_every_visited_state(page, live_server):
+    agent = load_agent(live_server)
+    page.goto(f"{live_server.url}/?agent={agent}")
+    wait_update(page, None)
+    page.check("#policy-map")
+    page.wait_for_function("document.querySelector('#policy-summary').dataset.states !== undefined")
+    n = int(page.get_attribute("#policy-summary", "data-states"))
+    assert n == len(live_server.api(f"/api/agents/{agent}/states")["states"])
+    assert page.locator("#env-view .policy-ring.unjudged").count() == n
+    assert "no exact model" in page.inner_text("#policy-summary")
+    assert_no_console_errors(page)

@@ -23,6 +23,11 @@ export function mountPolicy(store, actions) {
       const { median_critic_tv: medianTv, worst_critic_tv: worstTv, worst_critic_state: worstTvAt } = map.summary;
       summary.dataset.optimal = String(optimal);
       summary.dataset.states = String(states);
+      if (map.exact_model === false) {
+        summary.textContent = `Greedy action at ${states} visited states (a ring on each); no exact model to judge them by.`;
+        summary.dataset.rendered = String(rev);
+        return;
+      }
       summary.textContent = `Greedy action optimal at ${optimal} of ${states} states (each with its listed accrued return and time)` +
         (where ? `; the largest regret, ${fmt(worst)}, at ${where}` : "") +
         (medianTv === null || medianTv === undefined ? "." : `. The critic's error on the greedy action (total variation to the true ` +
