@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import signal
 import statistics
 import sys
 import time
@@ -88,6 +89,8 @@ def main() -> None:
     p.add_argument("--out", default=str(ROOT / "runs" / "benchmarks" / "baselines_reference"))
     p.add_argument("--budget", type=float, default=None, help="start no job after this many seconds")
     args = p.parse_args()
+    # a SIGTERM leaves through the pool's context, which terminates its workers (else they run on, orphaned)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [{"task": t, "algo": a, "seed": s, "steps": args.steps, "result": str(out / f"{t}-{a}-seed{s}-{args.steps}.json")}

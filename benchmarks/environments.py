@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import signal
 import statistics
 import sys
 import time
@@ -44,6 +45,15 @@ ROWS = {
         "env": "resource-gathering-v0", "task": {"gamma": 0.9, "horizon": 100},
         "utility": "expr:min(r1, r2) + c*r0; c=2", "steps": 150_000, "quick_steps": 20_000,
         "config": {"exploration_fraction": 0.5, "eval_every": 10_000, "eval_episodes": 50}, "model": True,
+    },
+    # the same, on a finer grid for the two resources (the derived support's 11 atoms on [0, 1.25] put 0.9^17 =
+    # 0.167 between atoms 0.125 and 0.25, which biases E[min(r1, r2)] down by 0.03) and 6 on the enemy's
+    # [-1.25, 0] (its returns are 0 or -1): 6 x 21 x 21 atoms
+    "resource-gathering-fine": {
+        "env": "resource-gathering-v0", "task": {"gamma": 0.9, "horizon": 100},
+        "utility": "expr:min(r1, r2) + c*r0; c=2", "steps": 150_000, "quick_steps": 20_000,
+        "config": {"exploration_fraction": 0.5, "eval_every": 10_000, "eval_episodes": 50}, "model": True,
+        "support": {"v_min": [-1.25, 0.0, 0.0], "v_max": [0.0, 1.25, 1.25], "n_atoms": [6, 21, 21]},
     },
     "mountaincar": {
         "env": "mo-mountaincar-v0", "task": {"gamma": 1.0, "horizon": 200, "objectives": [0, 1]},
@@ -75,8 +85,9 @@ def _mocdqn(job: dict) -> dict:
         print(f"  {job['row']} mo-cdqn seed {job['seed']} step {step}: {evs[0].describe()} ({time.perf_counter() - t0:.0f} s)",
               flush=True)
 
+    support = mocdqn.Support(**row["support"], n_objectives=task.n_objectives) if row.get("support") else None
     result = train_run(task, [u], steps=job["steps"], seed=job["seed"], config=config, on_eval=on_eval,
-                       out=job.get("ckpt"))
+                       out=job.get("ckpt"), support=support)
     wall = time.perf_counter() - t0
     agent = result.agent
     returns = run_episodes(agent, 0, job["eval_episodes"], True, seed=777_000 + job["seed"])
@@ -90,7 +101,7 @@ def _mocdqn(job: dict) -> dict:
         decide = _decider(agent)
         out["exact_esr"] = rg.policy_esr(row["utility"], decide, gamma=row["task"]["gamma"], horizon=row["task"]["horizon"])
         out["route"] = [list(x) for x in rg.route(decide, gamma=row["task"]["gamma"], horizon=row["task"]["horizon"])]
-    if job["row"] == "mountaincar":
+    if row["env"] == "mo-mountaincar-v0":
         out["goal_rate"] = float(np.mean(returns[:, 0] > -task.horizon))
     return out
 
@@ -119,7 +130,7 @@ def _eupg(job: dict) -> dict:
            "steps_per_s": r["steps"] / max(r["wall_clock_s"], 1e-9), "esr": r["greedy_esr_mean"],
            "ci95": r["greedy_esr_ci95"], "episodes": job["eval_episodes"], "mean_return": r["greedy_return_mean"],
            "morl_baselines_version": r["morl_baselines_version"], "version": mocdqn.__version__}
-    if job["row"] == "mountaincar":
+    if ROWS[job["row"]]["env"] == "mo-mountaincar-v0":
         out["goal_rate"] = None          # the runner returns means only: the mean time return says it (-200: never)
     return out
 
@@ -148,6 +159,8 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="each row's short budget (a smoke run, not the result)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args()
+    # a SIGTERM leaves through the pool's context, which terminates its workers (else they run on, orphaned)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = []
