@@ -11,7 +11,9 @@ from .args import CLIError, floats, fmt, parse_state, print_json
 def add_parser(sub) -> None:
     ins = sub.add_parser("inspect", help="the learned return distribution per action at a state")
     ins.add_argument("dir")
-    ins.add_argument("--state", required=True, help="observation, comma-separated (toy: 0..5; fruit-tree/DST: row,col)")
+    ins.add_argument("--state", required=True, help="observation, comma-separated (toy: 0..5; fruit-tree/DST: row,col; "
+                                                    "another environment: its flattened observation, e.g. "
+                                                    "--state=-0.52,0 where it starts with a minus sign)")
     ins.add_argument("--accrued", help="accumulated return, one per objective (default: along the greedy path, else 0)")
     ins.add_argument("--t", type=int, help="time step (default: along the greedy path, else 0)")
     ins.add_argument("--utility", help="score actions with this utility instead of the learner's")

@@ -63,7 +63,7 @@ def test_each_environment_trains_saves_loads_evaluates_and_answers_the_dashboard
     assert ("Monte-Carlo" in text) != modelled
     # and inspect at a visited state (the modelled one: its start)
     state = "0,0" if modelled else ",".join(f"{x:g}" for x in cfg["metadata"]["visited"][1]["obs"])
-    code, text, err = run_cli(capsys, "inspect", str(out), "--state", state)
+    code, text, err = run_cli(capsys, "inspect", str(out), f"--state={state}")     # "=": a value may start with "-"
     assert code == 0, err
     assert "<- ESR-greedy" in text and text.count("E[u]=") == mocdqn.make_task(**cfg["task"]).n_actions
     # the Python API: load and evaluate; the loaded task is the trained one, encoding and support included
