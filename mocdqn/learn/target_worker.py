@@ -51,7 +51,7 @@ from .agent import Agent
 from .config import Config
 from .network import DistributionNetwork
 from .replay import Batch
-from .targets import one_step_targets
+from .targets import CLIPPED_EVERY, one_step_targets
 
 #: runs shorter than this keep the thread under "auto": the process takes about 2 s to start
 AUTO_MIN_STEPS = 5_000
@@ -187,6 +187,7 @@ def main() -> None:
             p.requires_grad_(False)
             p.data = shared                             # the trainer's soft updates land here
         across = agent.config.bootstrap_from == "all"
+        answered = 0                                    # batches answered (one in CLIPPED_EVERY counts its clipped mass)
         reply({"ready": True})
     except Exception:                                   # noqa: BLE001 - reported to the trainer
         reply({"error": traceback.format_exc()})
@@ -201,11 +202,12 @@ def main() -> None:
             B = len(fields["t"])
             batch = Batch(indices=np.zeros(B, dtype=np.int64), actions=np.zeros(B, dtype=np.int64),
                           relabelled=np.zeros(B, dtype=bool), **fields)
-            clipped = torch.zeros(agent.task.n_objectives, 2, dtype=torch.float64)
+            answered += 1
+            clipped = torch.zeros(agent.task.n_objectives, 2, dtype=torch.float64) if answered % CLIPPED_EVERY == 1 else None
             with torch.no_grad():
                 out_target[slot, :, :B].copy_(one_step_targets(agent, target, batch, across, clipped=clipped))
                 out_x[slot, :B].copy_(agent.features(batch.obs, batch.accrued, batch.t, batch.theta))
-            reply({"slot": slot, "clipped": clipped.tolist()})
+            reply({"slot": slot, "clipped": None if clipped is None else clipped.tolist()})
         except Exception:                               # noqa: BLE001
             reply({"error": traceback.format_exc()})
 

@@ -18,6 +18,10 @@ from ..core import clipped_mass, project
 from .agent import Agent, expectation, mask_illegal
 from .replay import Batch, ReplayBuffer
 
+#: The targets' mass off the grid is counted on one batch in this many (an estimate of a diagnostic: counting
+#: it costs about what the projection does, 0.3 to 0.6 ms per batch on this project's machine).
+CLIPPED_EVERY = 8
+
 
 def bootstrap_choice(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor,
                      legal: torch.Tensor | None, across_learners: bool, theta=None) -> tuple[torch.Tensor, torch.Tensor]:

@@ -29,7 +29,7 @@ from . import target_worker
 from .agent import Agent, softmax_policy
 from .config import Config
 from .replay import Batch, PrioritizedReplayBuffer, ReplayBuffer
-from .targets import nstep_targets, one_step_targets
+from .targets import CLIPPED_EVERY, nstep_targets, one_step_targets
 
 Evaluate = Callable[[Agent], list[Any]]
 
@@ -90,6 +90,7 @@ class Trainer:
         #: target mass off the grid per objective (below, above), summed since the last clipped_fraction()
         self.clipped = torch.zeros(agent.task.n_objectives, 2, dtype=torch.float64)
         self.clipped_rows = 0
+        self._target_batches = 0          # batches whose targets were computed (one in CLIPPED_EVERY is counted)
         self._pool: ThreadPoolExecutor | None = None        # the second thread of update_overlapped
         self._ahead: tuple[Batch, torch.Tensor, torch.Tensor] | None = None
         self._worker = None                                  # the targets' process (start_target_process)
@@ -210,13 +211,17 @@ class Trainer:
         """The projected Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6), from the target network;
         the target mass that falls off the grid goes into :attr:`clipped`."""
         agent, cfg = self.agent, self.config
-        self.clipped_rows += agent.n_learners * len(batch.t)
+        self._target_batches += 1
+        clipped = None
+        if self._target_batches % CLIPPED_EVERY == 1:          # one batch in CLIPPED_EVERY is counted
+            clipped = self.clipped
+            self.clipped_rows += agent.n_learners * len(batch.t)
         with torch.no_grad():
             if cfg.n_step > 1:
                 return nstep_targets(agent, self.target, agent.network if cfg.double_dqn else None,
-                                     self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all", clipped=self.clipped)
+                                     self.replay, batch, cfg.n_step, cfg.bootstrap_from == "all", clipped=clipped)
             return one_step_targets(agent, self.target, batch, cfg.bootstrap_from == "all",
-                                    select_net=agent.network if cfg.double_dqn else None, clipped=self.clipped)
+                                    select_net=agent.network if cfg.double_dqn else None, clipped=clipped)
 
     def visited_states(self, n: int = 300) -> list[dict]:
         """Up to ``n`` decision points the behaviour visited, ``{"obs", "accrued", "t"}``: rows spread evenly over
@@ -245,8 +250,8 @@ class Trainer:
 
     def clipped_fraction(self, reset: bool = True) -> np.ndarray:
         """``[d, 2]``: the fraction of the Bellman targets' mass that fell below / above the support, per
-        objective, over the targets computed since the last reset (0 with none): the support is too small
-        for the returns where it is not 0."""
+        objective, over the targets counted since the last reset (one batch in `CLIPPED_EVERY`; 0 with none):
+        the support is too small for the returns where it is not 0."""
         out = self.clipped.numpy() / max(self.clipped_rows, 1)
         if reset:
             self.clipped.zero_()
@@ -358,8 +363,9 @@ class Trainer:
             self._worker_lost(e)
             return self._prepare(batch)
         if self._worker_checked:
-            self.clipped += torch.as_tensor(self._worker.last_clipped, dtype=torch.float64)
-            self.clipped_rows += self.agent.n_learners * len(batch.t)
+            if self._worker.last_clipped is not None:            # the process counts one batch in CLIPPED_EVERY
+                self.clipped += torch.as_tensor(self._worker.last_clipped, dtype=torch.float64)
+                self.clipped_rows += self.agent.n_learners * len(batch.t)
             return target, x
         own_target, own_x = self._prepare(batch)
         if torch.equal(own_target, target) and torch.equal(own_x, x):
