@@ -525,7 +525,7 @@ def _from_env_object(env: gym.Env, map: Any) -> tuple[str, Any, dict | None]:
     if env_id is None or env_id not in gym.registry:
         raise TaskError(f"env: an environment of class {type(env.unwrapped).__name__} without a registered Gymnasium id; "
                         f"register it (gymnasium.register) and pass the id, or make it with mo_gymnasium.make")
-    given = {k: v for k, v in dict(spec.kwargs or {}).items()}
+    given = dict(spec.kwargs or {})
     registered = dict(gym.spec(env_id).kwargs or {})
     extra = {k: v for k, v in given.items() if k not in registered or not _same_kwarg(v, registered[k])}
     known = gym_ids().get(env_id)
@@ -587,9 +587,6 @@ def _canonical_name(name: Any) -> str:
             return env.name
     allowed = ", ".join(environment_names())
     ids = ", ".join(gym_ids())
-    if isinstance(name, str) and name.strip() in gym.registry:
-        raise TaskError(f"env: {name!r} is a registered Gymnasium environment, but this version trains only on the "
-                        f"environments it has an exact model of: {allowed} (Gymnasium ids {ids})")
     raise TaskError(f"env: unknown environment {name!r}; allowed: {allowed} (or their Gymnasium ids {ids})")
 
 
