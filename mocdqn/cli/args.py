@@ -12,6 +12,7 @@ from ..core.support import SupportError
 from ..envs import environment, environment_names, gym_ids, make_task
 from ..learn.config import Config, default_config
 from ..learn.hyperparameters import allowed, python_type
+from ..learn.particles import support_box
 
 
 class CLIError(ValueError):
@@ -118,8 +119,10 @@ def config_from_args(args, task):
     return default_config(task.name, **overrides)
 
 
-def support_from_args(args, task):
+def support_from_args(args, task, config=None):
     base = task.default_support()
+    if config is not None and config.representation == "particles":
+        base = support_box(base)      # a box for the points: no grid of atoms is allocated
     d = task.n_objectives
     v_min = floats("v-min", args.v_min) or base["v_min"]
     v_max = floats("v-max", args.v_max) or base["v_max"]

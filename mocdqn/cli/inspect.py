@@ -5,6 +5,7 @@ import numpy as np
 
 from ..evaluation import greedy_path, total_variation, true_return_distribution
 from ..io.checkpoint import load
+from ..learn.particles import energy_distance
 from .args import CLIError, floats, fmt, parse_state, print_json
 
 
@@ -57,33 +58,48 @@ def cmd_inspect(args) -> int:
         out["state"] = obs.tolist()
         out["accrued_source"] = source
         if truth is not None:
-            out["truth"] = [None if x is None else {"points": x[0].tolist(), "probs": x[1].tolist(), "tv": x[2]} for x in truth]
+            metric = "energy_distance" if dist.particles is not None else "tv"
+            out["truth"] = [None if x is None else {"points": x[0].tolist(), "probs": x[1].tolist(), metric: x[2]}
+                            for x in truth]
         print_json(out)
         return 0
     names = agent.task.objective_names
     print(f"state {obs.tolist()}, accrued {fmt(dist.accrued)} ({source}), t={dist.t}")
     print(f"learner {dist.learner} [{dist.learner_utility.spec}], scored by {dist.utility.spec} ({dist.answered_by})")
-    for a in range(dist.probs.shape[0]):
+    for a in range(len(dist.action_names)):
         mark = "  <- ESR-greedy" if a == dist.greedy_action else ""
         er = ", ".join(f"{n}={x:.4g}" for n, x in zip(names, dist.expected_return[a]))
         print(f"  {agent.task.action_names[a]:<6s} E[Z]=({er})  E[u]={dist.expected_utility[a]:.4f}{mark}")
-        top = np.argsort(dist.probs[a])[::-1][:5]
-        atoms = "; ".join(f"{fmt(dist.atoms[k])}: {dist.probs[a, k]:.3f}" for k in top if dist.probs[a, k] > 0.01)
-        print(f"         most probable atoms: {atoms}")
+        if dist.particles is not None:
+            pts = dist.particles[a]
+            sd = ", ".join(f"{n}={x:.3g}" for n, x in zip(names, pts.std(0)))
+            print(f"         {len(pts)} particles, standard deviation ({sd}); e.g. "
+                  + "; ".join(fmt(z) for z in pts[:: max(1, len(pts) // 4)][:4]))
+        else:
+            top = np.argsort(dist.probs[a])[::-1][:5]
+            atoms = "; ".join(f"{fmt(dist.atoms[k])}: {dist.probs[a, k]:.3f}" for k in top if dist.probs[a, k] > 0.01)
+            print(f"         most probable atoms: {atoms}")
         if truth is not None and truth[a] is not None:
-            points, probs, tv = truth[a]
+            points, probs, gap = truth[a]
             shown = "; ".join(f"{fmt(z)}: {p:.3f}" for z, p in sorted(zip(points, probs), key=lambda zp: -zp[1])[:5])
-            print(f"         true: {shown}  (total variation {tv:.4f})")
+            what = "energy distance" if dist.particles is not None else "total variation"
+            print(f"         true: {shown}  ({what} {gap:.4f})")
     return 0
 
 def exact_truths(agent, obs, dist) -> list:
-    """Per action (None if illegal): the exact distribution its learned one estimates, and the TV."""
+    """Per action (None if illegal): the exact distribution its learned one estimates, and the total variation
+    (a particle agent: the energy distance) between them."""
     task = agent.task
     state = next((s for s in task.states() if np.array_equal(np.asarray(task.observation(s)), obs)), None)
     if state is None:
         raise CLIError(f"state: {obs.tolist()} is not a reachable state of {task.name}")
     out = []
-    for a in range(dist.probs.shape[0]):
+    for a in range(len(dist.action_names)):
         truth = true_return_distribution(agent, state, a, dist.accrued, dist.t, learner=dist.learner) if dist.legal[a] else None
-        out.append(None if truth is None else (*truth, total_variation(agent.support, dist.probs[a], *truth)))
+        if truth is None:
+            out.append(None)
+        elif dist.particles is not None:          # points against the exact distribution: the energy distance
+            out.append((*truth, energy_distance(dist.particles[a], None, *truth)))
+        else:
+            out.append((*truth, total_variation(agent.support, dist.probs[a], *truth)))
     return out

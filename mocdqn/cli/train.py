@@ -83,7 +83,7 @@ def cmd_train(args) -> int:
             raise CLIError(f"resume: --algo {algo} runs are not resumable (only mo-cdqn and distributed are)")
         return _train_baseline(args, task, utilities[0], algo)
     config = config_from_args(args, task)
-    support = support_from_args(args, task)
+    support = support_from_args(args, task, config)
     if task.support_note and not (args.v_min or args.v_max or args.atoms):
         print("support (derived; stored in the checkpoint):\n  " + "\n  ".join(task.support_note))
     if args.resume and args.overwrite:

@@ -94,7 +94,7 @@ def save(agent: Agent, directory: str | Path, *, target: DistributionNetwork | N
         "support": agent.support.to_json(),
         "config": agent.config.to_json(),
         "network": {"n_learners": agent.n_learners, "n_inputs": agent.n_inputs, "n_actions": agent.task.n_actions,
-                    "n_atoms": agent.support.n_total, "hidden": list(agent.config.hidden)},
+                    "n_atoms": agent.network.n_atoms, "hidden": list(agent.config.hidden)},
         "steps": agent.steps,
         "seed": agent.seed,
         "weights": weights_name,

@@ -23,7 +23,9 @@ from .. import algorithms
 from ..core import Support
 from ..utilities import Conditioning, ConditioningUnion, Utility, UtilityStack, condition, evaluate_many
 from ..utilities import utility as make_utility
+from . import particles as particles_
 from .config import Config
+from .hyperparameters import ConfigError
 from .network import DistributionNetwork
 
 
@@ -134,7 +136,22 @@ def network_dims(task, support: Support, n_learners: int, config: Config,
     n_theta = conditioning.dim if conditioning is not None else 0
     return {"n_learners": n_learners,
             "n_in": task.n_features + task.n_objectives + time_feature_count(task, config) + n_theta,
-            "n_actions": task.n_actions, "n_atoms": support.n_total, "hidden": tuple(config.hidden)}
+            "n_actions": task.n_actions, "n_atoms": output_width(task.n_objectives, support, config),
+            "hidden": tuple(config.hidden)}
+
+
+def output_width(d: int, support: Support, config: Config) -> int:
+    """Network outputs per learner and action: the grid's K logits, or ``n_particles * d`` coordinates."""
+    return config.n_particles * d if config.representation == "particles" else support.n_total
+
+
+def check_representation(config: Config, conditioning=None) -> None:
+    """What the particle representation does not combine with, refused in one line."""
+    if config.representation != "particles":
+        return
+    if config.n_step > 1:
+        raise ConfigError("n_step: the particle representation learns from one-step targets; use n_step 1 "
+                          "(multi-step targets are implemented for the categorical grid)")
 
 
 @dataclass(frozen=True)
@@ -152,8 +169,9 @@ class Learner:
 class ReturnDistribution:
     """The learned future-return distribution per action at one (state, accrued, t)."""
 
-    probs: np.ndarray               # [A, K]
-    atoms: np.ndarray               # [K, d] support atoms (future return Z, not yet translated)
+    probs: np.ndarray | None        # [A, K] (a particle agent: its points binned on the support's grid; None
+                                    # beyond 3 objectives)
+    atoms: np.ndarray | None        # [K, d] support atoms (future return Z, not yet translated)
     expected_return: np.ndarray     # [A, d]  E[Z(s, a)]
     expected_utility: np.ndarray    # [A]     E[u(G_acc + gamma^t Z(s, a))]
     greedy_action: int | None       # None: no legal action has a finite E[u] (`greedy_actions`' rule)
@@ -170,9 +188,15 @@ class ReturnDistribution:
     objective_names: tuple[str, ...]
     action_names: tuple[str, ...]
     caveat: str | None = None       # why a conditioned agent's answer is not its own (the utility is outside its ranges)
+    particles: np.ndarray | None = None   # [A, N, d] a particle agent's points (future returns), else None
 
     def marginal(self, action: int, objectives: Sequence[int]) -> np.ndarray:
-        """Marginal over ``objectives`` of action's distribution, ``[n_o0, n_o1, ...]``."""
+        """Marginal over ``objectives`` of action's distribution, ``[n_o0, n_o1, ...]`` on the support's axes
+        (a particle agent's points binned there)."""
+        if self.probs is None:
+            return particles_.binned(self.particles[action][:, list(objectives)],
+                                     _sub_support(self.support, objectives)).reshape(
+                [self.support.n_atoms[j] for j in objectives])
         return self.support.marginal(self.probs[action], objectives)
 
     def to_json(self, include_probs: bool = True) -> dict:
@@ -192,11 +216,15 @@ class ReturnDistribution:
                 {"action": a, "name": self.action_names[a], "legal": bool(self.legal[a]),
                  "expected_return": self.expected_return[a].tolist(),
                  "expected_utility": float(self.expected_utility[a])}
-                for a in range(self.probs.shape[0])
+                for a in range(len(self.action_names))
             ],
         }
-        if include_probs:
+        if include_probs and self.probs is not None:
             out["probs"] = self.probs.tolist()
+        if self.particles is not None:
+            out["representation"] = "particles"
+            if include_probs:
+                out["particles"] = self.particles.tolist()
         return out
 
 
@@ -234,13 +262,21 @@ class Agent:
         self.algorithm = "conditioned" if self.conditioning is not None else algorithms.choose(algorithm, len(self.utilities))
         self.metadata = dict(metadata or {})
         self.n_time_features = time_feature_count(task, config)
+        check_representation(config, self.conditioning)
+        #: the particle representation (config.representation "particles"): N points per action
+        self.particle_based = config.representation == "particles"
+        self.n_particles = config.n_particles if self.particle_based else None
         dims = network_dims(task, support, len(self.utilities), config, self.conditioning)
         self.n_inputs = dims["n_in"]
         if network is None:
             network = DistributionNetwork(**dims, generator=torch.Generator().manual_seed(seed))
         self.network = network
-        # [K, d], stored objective-major (see translated_atoms)
-        self.atoms = support.atoms_tensor(torch.float32).t().contiguous().t()
+        # [K, d], stored objective-major (see translated_atoms); a particle agent has no atoms beyond
+        # 3 objectives (its support is a scale box and the display's axes)
+        if self.particle_based and task.n_objectives > particles_.BINNED_MAX_OBJECTIVES:
+            self.atoms = None
+        else:
+            self.atoms = support.atoms_tensor(torch.float32).t().contiguous().t()
         self.gamma = torch.tensor(task.gamma, dtype=torch.float32)
         # accrued returns enter the network on the scale of the grid
         self.return_scale = torch.tensor(
@@ -354,8 +390,19 @@ class Agent:
         return torch.cat([enc, acc, tt, torch.from_numpy(self.conditioning.inputs(theta))], dim=1)
 
     def probs(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:
-        """Distributions ``[M, B, A, K]`` (or ``[B, A, K]`` for one learner)."""
+        """Distributions ``[M, B, A, K]`` (or ``[B, A, K]`` for one learner); a particle agent's points binned on
+        the support's grid (at most 3 objectives)."""
+        if self.particle_based:
+            z = self.points(x, learner)
+            return torch.as_tensor(particles_.binned(z.detach().numpy(), self.support), dtype=torch.float32)
         return torch.softmax(self.network(x, learner), dim=-1)
+
+    def points(self, x: torch.Tensor, learner: int | None = None, network=None) -> torch.Tensor:
+        """A particle agent's future-return points ``[M, B, A, N, d]`` (or ``[B, A, N, d]`` for one learner)."""
+        if not self.particle_based:
+            raise ValueError("representation: a categorical agent has atoms and probabilities, not particles")
+        net = self.network if network is None else network
+        return particles_.points(net(x, learner), self.n_particles, self.return_scale)
 
     def legal(self, obs) -> torch.Tensor:
         """``[B, A]`` bool: the task's legal actions at a batch of observations."""
@@ -375,7 +422,20 @@ class Agent:
             per_row = theta is not None and self.conditioning is not None and not utilities
             if self.conditioning is not None and theta is None:
                 theta = self.theta_for(utilities[0] if utilities else None)
-            p = self.probs(self.features(obs, accrued_t.numpy(), t_t.numpy(), theta), learner)
+            x = self.features(obs, accrued_t.numpy(), t_t.numpy(), theta)
+            if self.particle_based:
+                z = self.points(x, learner)
+                z = z if learner is None else z[None]
+                if per_row:
+                    q = particles_.scores(z, accrued_t, t_t, self.gamma, conditioning=self.conditioning,
+                                          theta=np.asarray(theta).reshape(len(obs), -1))
+                else:
+                    stack = utilities or (self.utility_stack if learner is None else self._learner_stacks[learner])
+                    q = particles_.scores(z, accrued_t, t_t, self.gamma, stack)
+                if learner is not None:
+                    q = q[0]
+                return mask_illegal(q, self.legal(obs))
+            p = self.probs(x, learner)
             if per_row:
                 u = self.atom_utilities(accrued_t, t_t, np.asarray(theta).reshape(len(obs), -1)).to(p.dtype)
             else:
@@ -403,16 +463,27 @@ class Agent:
             asked = u if utility is not None else None
             theta = self.theta_for(asked)                       # None for an unconditioned agent
             x = self.features(obs_b, acc[None], np.array([t]), theta)
-            p = self.probs(x, learner=idx)[0]                                                       # [A, K]
-            ret = translated_atoms(self.atoms, torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma)
-            q = expected_utilities(p[None, None], ret, [u])[0, 0]                                  # [A]
-        probs = p.double().numpy()
-        expected = probs @ self.support.atoms                                                      # [A, d]
+            pts = None
+            if self.particle_based:
+                z = self.points(x, learner=idx)[0]                                                  # [A, N, d]
+                q = particles_.scores(z[None, None], torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma,
+                                      [u])[0, 0]                                                    # [A]
+                pts = z.double().numpy()
+                expected = pts.mean(1)                                                              # [A, d]
+                probs = (particles_.binned(pts, self.support)
+                         if self.task.n_objectives <= particles_.BINNED_MAX_OBJECTIVES else None)
+            else:
+                p = self.probs(x, learner=idx)[0]                                                   # [A, K]
+                ret = translated_atoms(self.atoms, torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma)
+                q = expected_utilities(p[None, None], ret, [u])[0, 0]                              # [A]
+                probs = p.double().numpy()
+                expected = probs @ self.support.atoms                                              # [A, d]
         q_np = q.double().numpy()
         legal = self.legal(obs_b)[0].numpy()
         greedy = int(greedy_actions(mask_illegal(q, torch.as_tensor(legal))))
         return ReturnDistribution(
-            probs=probs, atoms=self.support.atoms, expected_return=expected, expected_utility=q_np,
+            probs=probs, atoms=self.support.atoms if probs is not None else None, expected_return=expected,
+            expected_utility=q_np, particles=pts,
             greedy_action=None if greedy == UNDEFINED_ACTION else greedy, learner=idx,
             learner_utility=self.utilities[idx] if self.conditioning is None else
             self.conditioning.utility_of(theta), utility=u,
@@ -446,7 +517,16 @@ class Agent:
             "steps": self.steps,
             "seed": self.seed,
             "conditioning": None if self.conditioning is None else self.conditioning.to_json(),
+            "representation": self.config.representation,
         }
+
+
+def _sub_support(support: Support, objectives: Sequence[int]) -> Support:
+    """The support's axes of some objectives, as a support of their own."""
+    objectives = list(objectives)
+    return Support(v_min=[support.v_min[j] for j in objectives], v_max=[support.v_max[j] for j in objectives],
+                   n_atoms=[support.n_atoms[j] for j in objectives],
+                   values=[support.values[j] for j in objectives])
 
 
 def _param_distance(a: Utility, b: Utility) -> float:

@@ -28,6 +28,12 @@ class Config:
     """Hidden layer widths of the return-distribution network (ReLU MLP)."""
     time_features: Literal["linear", "onehot", "thermometer"] = "linear"
     """How the time step enters the network: "linear" (t / horizon), "onehot" (one input per step 0..horizon) or "thermometer" (input k is 1 when t >= k)."""
+    representation: Literal["categorical", "particles"] = "categorical"
+    """How the joint return distribution is represented: "categorical" (the paper: probabilities on a grid of atoms, one axis per objective; exact up to 3 objectives, its size grows exponentially with their number) or "particles" (n_particles equally weighted points in return space per action, trained with a maximum-mean-discrepancy loss: memory and time per update linear in the number of objectives)."""
+    n_particles: Whole(2, 1024) = 64
+    """Particles per action (representation "particles")."""
+    particle_kernel: Literal["energy", "gaussian"] = "energy"
+    """The kernel of the particles' MMD loss: "energy" (the energy distance, k(x, y) = -||x - y||, scale-free, its distributional Bellman operator a contraction: Wiltzer et al. 2024) or "gaussian" (a mixture of Gaussian kernels of bandwidths 0.02 to 2 on the support's scale, as MD3QN)."""
     learning_rate: Real(0.0, 1.0, lo_open=True) = 5e-4
     """Adam step size (at the start of training)."""
     learning_rate_end: Real(0.0, 1.0) | None = None

@@ -232,7 +232,8 @@ class TargetProcess:
         if any(p.dtype != torch.float32 for p in params):
             raise ValueError("target network: float32 parameters only")
         self.batch_size = batch_size
-        layout = _Layout([tuple(p.shape) for p in params], net.n_learners, batch_size, agent.support.n_total, net.n_in)
+        # the targets' width: K atoms, or a particle agent's N * d coordinates (the network's output per action)
+        layout = _Layout([tuple(p.shape) for p in params], net.n_learners, batch_size, net.n_atoms, net.n_in)
         path = _shared_dir() / f"mocdqn-targets-{os.getpid()}-{uuid.uuid4().hex}"
         self._proc = None
         try:

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from ..core import clipped_mass, project
+from . import particles
 from .agent import Agent, expectation, mask_illegal
 from .replay import Batch, ReplayBuffer
 
@@ -52,12 +53,20 @@ def _choices(agent: Agent, p_select: torch.Tensor, accrued: torch.Tensor, t: tor
     M, B, A, K = p_select.shape
     u = agent.atom_utilities(accrued, t, theta).to(p_select.dtype)                                # [M, B, K]
     if not across_learners:
-        q = expectation(p_select, u)
+        return _pick(expectation(p_select, u), legal)
+    return _pick(torch.einsum("jbak,mbk->mbja", p_select, u), legal)                      # [M, B, M_j, A]
+
+
+def _pick(q: torch.Tensor, legal: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(source, a_star, own greedy)`` ``[M, B]`` each from expected utilities: ``q [M, B, A]`` (each learner's
+    own distributions) or ``q [M, B, M_j, A]`` (learner m's utility of learner j's distributions)."""
+    M, B = q.shape[:2]
+    if q.dim() == 3:
         if legal is not None:
             q = mask_illegal(q, legal)
         greedy = q.argmax(-1)
         return torch.arange(M)[:, None].expand(M, B), greedy, greedy
-    q = torch.einsum("jbak,mbk->mbja", p_select, u)                                       # [M, B, M_j, A]
+    A = q.shape[-1]
     if legal is not None:
         q = q.masked_fill(~legal[None, :, None, :], float("-inf"))
     own = q[torch.arange(M), :, torch.arange(M)]                                           # [M, B, A]
@@ -103,7 +112,10 @@ def categorical_targets(agent: Agent, p_next: torch.Tensor, p_select: torch.Tens
 def one_step_targets(agent: Agent, target_net, batch: Batch, across_learners: bool = False,
                      select_net=None, clipped: torch.Tensor | None = None) -> torch.Tensor:
     """The projected one-step Bellman targets ``[M, B, K]`` of a batch (Alg. 3, lines 4-6) from ``target_net``;
-    ``select_net`` (Double DQN) chooses the bootstrap action, else the target network does."""
+    ``select_net`` (Double DQN) chooses the bootstrap action, else the target network does. A particle agent's
+    targets are points, ``[M, B, N * d]`` (:func:`particle_targets`)."""
+    if agent.particle_based:
+        return particle_targets(agent, target_net, batch, across_learners, select_net)
     gamma = agent.gamma
     t = torch.as_tensor(batch.t)
     rewards = torch.as_tensor(batch.rewards)
@@ -212,3 +224,31 @@ def nstep_targets(agent: Agent, target_net, select_net, replay: ReplayBuffer, ba
         clipped += clipped_mass(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1), agent.support)
     return project(p_star.reshape(M * B, K), R.reshape(M * B, -1), disc.reshape(M * B, -1),
                    agent.support).reshape(M, B, K)
+
+
+def particle_targets(agent: Agent, target_net, batch: Batch, across_learners: bool = False,
+                     select_net=None) -> torch.Tensor:
+    r"""One-step targets of a particle agent: the points ``r + gamma z'_n``, ``z'_n`` the target network's
+    points at s' for each learner's bootstrap action (chosen as :func:`bootstrap_choice` chooses it, by the mean
+    utility of the translated points), ``r`` alone where the episode ended. ``[M, B, N * d]`` (future returns,
+    not scaled); nothing is projected or clipped."""
+    gamma = agent.gamma
+    t = torch.as_tensor(batch.t)
+    rewards = torch.as_tensor(batch.rewards, dtype=torch.float32)
+    dones = torch.as_tensor(batch.dones)
+    next_accrued = torch.as_tensor(batch.accrued, dtype=torch.float32) + gamma[None, :] ** t.float()[:, None] * rewards
+    x_next = agent.features(batch.next_obs, next_accrued.numpy(), batch.t + 1, batch.theta)
+    z_next = agent.points(x_next, network=target_net)                                  # [M, B, A, N, d]
+    z_sel = agent.points(x_next, network=select_net) if select_net is not None else z_next
+    M, B = z_next.shape[:2]
+    legal = agent.legal(batch.next_obs) if agent.task.has_action_mask else None
+    if batch.theta is not None and agent.conditioning is not None:
+        q = particles.scores(z_sel, next_accrued, t + 1, gamma, conditioning=agent.conditioning, theta=batch.theta)
+    else:
+        q = particles.scores(z_sel, next_accrued, t + 1, gamma, agent.utility_stack,
+                             across=across_learners and M > 1)
+    source, a_star, _ = _pick(q, legal)
+    z_star = z_next[source, torch.arange(B)[None, :].expand(M, B), a_star]            # [M, B, N, d]
+    discounts = gamma[None, :] * (1.0 - dones.to(gamma.dtype))[:, None]                # [B, d]
+    target = rewards[None, :, None, :] + discounts[None, :, None, :] * z_star
+    return target.reshape(M, B, -1)

@@ -25,7 +25,7 @@ import torch
 
 from ..core import Support
 from ..core.runtime import tune_allocator
-from . import target_worker
+from . import particles, target_worker
 from .agent import Agent, softmax_policy
 from .config import Config
 from .replay import Batch, PrioritizedReplayBuffer, ReplayBuffer
@@ -213,7 +213,7 @@ class Trainer:
         agent, cfg = self.agent, self.config
         self._target_batches += 1
         clipped = None
-        if self._target_batches % CLIPPED_EVERY == 1:          # one batch in CLIPPED_EVERY is counted
+        if self._target_batches % CLIPPED_EVERY == 1 and not agent.particle_based:   # one batch in CLIPPED_EVERY
             clipped = self.clipped
             self.clipped_rows += agent.n_learners * len(batch.t)
         with torch.no_grad():
@@ -402,11 +402,13 @@ class Trainer:
     def _learn(self, batch: Batch, target: torch.Tensor, soft_update: bool = True,
                x: torch.Tensor | None = None) -> UpdateStats:
         """The cross-entropy step towards ``target`` (and, unless told not to, the soft target update);
-        ``x``: the batch's network input, if already computed."""
-        agent, cfg = self.agent, self.config
+        ``x``: the batch's network input, if already computed. A particle agent takes the MMD step instead."""
+        agent = self.agent
         if x is None:
             x = agent.features(batch.obs, batch.accrued, batch.t, batch.theta)
         a = torch.as_tensor(batch.actions)
+        if agent.particle_based:
+            return self._learn_particles(batch, target, x, a, soft_update)
         if self.taken_action_logits:
             logits_a = agent.network.forward_actions(x, a)                            # [M, B, K]
         else:
@@ -415,6 +417,28 @@ class Trainer:
             # rows b * A + a_b of the [M, B * A, K] logits (index_select: its gradient is a row-wise add)
             logits_a = logits.reshape(M, B * A, K).index_select(1, torch.arange(B) * A + a)
         ce = -(target * torch.log_softmax(logits_a, dim=-1)).sum(-1)                 # [M, B]
+        return self._step(batch, ce, soft_update)
+
+    def _learn_particles(self, batch: Batch, target: torch.Tensor, x: torch.Tensor, a: torch.Tensor,
+                         soft_update: bool) -> UpdateStats:
+        """The MMD step of a particle agent: its taken actions' points towards the target points, both on the
+        support's scale (:func:`~mocdqn.learn.particles.mmd_loss`)."""
+        agent = self.agent
+        if self.taken_action_logits:
+            raw = agent.network.forward_actions(x, a)                                 # [M, B, N d]
+        else:
+            out = agent.network(x)                                                    # [M, B, A, N d]
+            M, B, A, W = out.shape
+            raw = out.reshape(M, B * A, W).index_select(1, torch.arange(B) * A + a)
+        N, d = agent.n_particles, agent.task.n_objectives
+        pred = raw.reshape(*raw.shape[:2], N, d)                                      # outputs: returns / scale
+        goal = target.reshape(*target.shape[:2], N, d) / agent.return_scale
+        loss = particles.mmd_loss(pred, goal, self.config.particle_kernel)           # [M, B]
+        return self._step(batch, loss, soft_update)
+
+    def _step(self, batch: Batch, ce: torch.Tensor, soft_update: bool) -> UpdateStats:
+        """Minimise the per-sample losses ``ce [M, B]`` (importance-weighted with prioritised replay)."""
+        cfg = self.config
         if batch.weights is not None:
             loss_per = (ce * torch.as_tensor(batch.weights)).mean(-1)                 # [M]
             self.replay.update_priorities(batch.indices, ce.detach().mean(0).numpy())
@@ -606,5 +630,6 @@ def new_agent(task, utilities: Sequence, config: Config, support: Support | None
     """A fresh agent: one learner per utility, or with ``conditioning`` (a
     :class:`~mocdqn.utilities.Conditioning` or its spec) one network conditioned on its ranges."""
     if support is None:
-        support = Support(**task.default_support())
+        base = task.default_support()
+        support = Support(**(particles.support_box(base) if config.representation == "particles" else base))
     return Agent(task, support, list(utilities), config, seed=seed, algorithm=algorithm, conditioning=conditioning)
