@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 from . import algorithms
 from .baselines import train_baseline
+from .baselines.mocac import MOCACConfig
 from .core import Support
 from .envs import Task, make_task
 from .evaluation import Evaluation, TrainResult, learner_evaluations
@@ -197,14 +198,28 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
 
 def train_algorithm(algorithm: str, task: Task, utilities: Sequence, *, steps: int, seed: int = 0,
                     eval_every: int, eval_episodes: int,
-                    on_eval: Callable[[int, list[Evaluation]], None] | None = None) -> TrainResult:
+                    on_eval: Callable[[int, list[Evaluation]], None] | None = None,
+                    config: dict | None = None) -> TrainResult:
     """Any algorithm of :mod:`mocdqn.algorithms` on ``task``, evaluated every ``eval_every`` steps (MO-CDQN
-    with the task's tuned hyper-parameters, a baseline with its defaults), no files written."""
+    with the task's tuned hyper-parameters, a baseline with its defaults), no files written.
+
+    ``config``: overrides of those: MO-CDQN's :class:`Config` fields; for MOCAC ``atoms_per_objective``, its
+    critic's grid (the task's default box with that many atoms per objective)."""
     algorithm = algorithms.choose(algorithm, len(utilities))
+    overrides = dict(config or {})
     if algorithm in algorithms.BASELINES:
+        baseline_config = None
+        if overrides:
+            if algorithm != "mocac" or set(overrides) != {"atoms_per_objective"}:
+                raise ValueError(f"config: {algorithm} takes no overrides here (MOCAC: atoms_per_objective), "
+                                 f"got {sorted(overrides)}")
+            box = task.default_support()
+            box["n_atoms"] = [int(overrides["atoms_per_objective"])] * task.n_objectives
+            baseline_config = MOCACConfig(support=Support(**box))
         return train_baseline(algorithm, task, make_utility(utilities[0], n_objectives=task.n_objectives), steps, seed,
-                              on_eval=on_eval, eval_every=eval_every, eval_episodes=eval_episodes)
-    config = default_config(task.name, eval_every=eval_every, eval_episodes=eval_episodes)
+                              config=baseline_config, on_eval=on_eval, eval_every=eval_every,
+                              eval_episodes=eval_episodes)
+    config = default_config(task.name, eval_every=eval_every, eval_episodes=eval_episodes, **overrides)
     return train_run(task, utilities, steps=steps, seed=seed, config=config, algorithm=algorithm, on_eval=on_eval)
 
 

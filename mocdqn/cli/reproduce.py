@@ -18,7 +18,7 @@ from .args import CLIError
 def add_parser(sub) -> None:
     rep = sub.add_parser("reproduce", help="the paper's experiments (Fig. 2, Fig. 3a-c, Table 1) as a resumable "
                                            "sweep, judged against the exact optimum")
-    rep.add_argument("experiment", help="fig2, fig3a, fig3b, fig3c, table1 or all")
+    rep.add_argument("experiment", help="fig2, fig3a, fig3b, fig3c, table1, all (the paper's), or ft6 (beyond it: 4 to 6 objectives)")
     rep.add_argument("--seeds", type=int, default=None, help="seeds per setting (default: the paper's protocol)")
     rep.add_argument("--quick", action="store_true", help="scaled-down budgets and seeds (all: about ten minutes)")
     rep.add_argument("--jobs", type=int, default=None, help="runs at a time, one core each (default: the cores)")

@@ -20,7 +20,7 @@ from ..exact.oracle import fraction_of_optimum
 from ..io.figures import Heatmap, action_title, figure2_figure, save_figure
 from ..io.files import atomic_write_bytes
 from .paper import TABLE1_UTILITIES
-from .protocols import EXPERIMENTS, RunSpec
+from .protocols import BEYOND, EXPERIMENTS, FT3_TABLE1_UTILITIES, FT6_MOCAC_ATOMS, RunSpec
 from .store import load_result, stored_results
 
 
@@ -139,9 +139,14 @@ def report(specs: Sequence[RunSpec], out: str | Path) -> list[Path]:
         elif exp == "table1":
             atomic_write_bytes(d / "table1.md", table1_markdown(complete[exp]).encode())
             written.append(d / "table1.md")
+        elif exp == "ft6":
+            atomic_write_bytes(d / "ft6.md", ft6_markdown(complete[exp]).encode())
+            written.append(d / "ft6.md")
+            written += save_figure(ft6_figure(complete[exp]), d / "ft6")
     if complete:
         # and the experiments an earlier sweep into the same folder completed (reproduce fig2, then fig3a ...)
-        earlier = {e: stored_results(out, e) for e in EXPERIMENTS if e not in complete and (out / e / "summary.json").is_file()}
+        earlier = {e: stored_results(out, e) for e in EXPERIMENTS + BEYOND
+                   if e not in complete and (out / e / "summary.json").is_file()}
         atomic_write_bytes(out / "results.md", results_markdown({**complete, **{e: r for e, r in earlier.items() if r}}).encode())
         written.append(out / "results.md")
     if all(e in complete for e in _TITLES):
@@ -185,7 +190,8 @@ def summarise(exp: str, results: list[dict]) -> dict:
 
 _EXPERIMENT_NAMES = {"fig2": "Figure 2: toy MO-MDP, learned distributions at s0",
                      "fig3a": "Figure 3a: toy MO-MDP, product", "fig3b": "Figure 3b: Deep-Sea-Treasure, debt 20 / deadline 19",
-                     "fig3c": "Figure 3c: Fruit-Tree, 3 objectives, product", "table1": "Table 1: Fruit-Tree, 2 objectives, u1..u5"}
+                     "fig3c": "Figure 3c: Fruit-Tree, 3 objectives, product", "table1": "Table 1: Fruit-Tree, 2 objectives, u1..u5",
+                     "ft6": "Beyond the paper: Fruit-Tree, 4 to 6 objectives, particles"}
 
 
 def _fmt_step(s: int | None) -> str:
@@ -261,13 +267,15 @@ def results_markdown(complete: dict[str, list[dict]]) -> str:
     the final greedy ESR (median and quartiles over seeds) against the exact optimum, when the
     median first reached 0.99 of it, each seed's first greedy action and wall-clock."""
     lines = ["# mocdqn reproduce: results", ""]
-    for exp in EXPERIMENTS:
+    for exp in EXPERIMENTS + BEYOND:
         if exp not in complete:
             continue
         lines += [f"## {_EXPERIMENT_NAMES[exp]}", ""]
         if exp == "table1":
             lines += [table1_markdown(complete[exp]), "Steps at which each run first had every learner at 0.99 "
                       "of its optimum:", ""]
+        if exp == "ft6":
+            lines += [ft6_markdown(complete[exp]), "Every run:", ""]
         rows = []
         for g in summarise(exp, complete[exp])["groups"]:
             for u, row in g["utilities"].items():
@@ -315,6 +323,105 @@ def table1_markdown(results: list[dict], seeds_planned: int | None = None) -> st
             "in brackets the fraction of the exact optimum (1 = optimal)" + ("; a dash: no seed stored yet." if seeds_planned else "."))
     lines = [markdown_table(head, rows).rstrip("\n"), "", note]
     return "\n".join(lines) + "\n"
+
+
+def _ft6_label(algo: str, config: dict) -> str:
+    if config.get("representation") == "particles":
+        return f"{LABELS[algo]} (particles)"
+    if algo == "mocac" and "atoms_per_objective" in config:
+        return f"MOCAC ({config['atoms_per_objective']} atoms per objective)"
+    return LABELS[algo] + (" (categorical)" if algo in ("mo-cdqn", "distributed") else "")
+
+
+def _ft6_groups(results: list[dict]) -> dict[tuple[int, str], dict[str, list[dict]]]:
+    """ft6's single-utility runs as ``{(objectives, utility): {label: [results]}}``."""
+    out: dict[tuple[int, str], dict[str, list[dict]]] = {}
+    for r in results:
+        sp = r["spec"]
+        if sp["algo"] == "distributed":
+            continue
+        key = (len(sp["task"]["objectives"]), sp["utilities"][0])
+        out.setdefault(key, {}).setdefault(_ft6_label(sp["algo"], sp.get("config", {})), []).append(r)
+    return dict(sorted(out.items(), key=lambda kv: (-kv[0][0], kv[0][1] != "product", kv[0][1])))
+
+
+def _final_fractions(rs: list[dict]) -> dict[str, list[float]]:
+    """``{utility: [final fraction of the optimum of every seed]}``."""
+    out: dict[str, list[float]] = {}
+    for r in rs:
+        last = max(int(row["steps"]) for row in r["curve"])
+        for row in r["curve"]:
+            if int(row["steps"]) == last:
+                out.setdefault(row["utility"], []).append(float(row["fraction"]))
+    return out
+
+
+def ft6_markdown(results: list[dict]) -> str:
+    """ft6's tables: per number of objectives and utility, the exact optimum and each algorithm's final
+    greedy ESR (median over seeds, its fraction of the optimum, when the median first reached 0.99); then the
+    3-objective check, the particles against the categorical grid per utility of one Distributed run."""
+    rows = []
+    for (d, u), by_label in _ft6_groups(results).items():
+        for label, rs in by_label.items():
+            finals = [float(row["greedy_esr"]) for r in rs for row in r["curve"]
+                      if int(row["steps"]) == max(int(x["steps"]) for x in r["curve"])]
+            optimum = float(rs[0]["curve"][-1]["optimum"])
+            med = statistics.median(finals)
+            frac = _final_fractions(rs)[u]
+            rows.append([str(d), f"`{u}`", f"{optimum:.4f}", label, f"{rs[0]['spec']['steps']:,}", f"{len(rs)}",
+                         f"{med:.4f}", f"{fraction_of_optimum(med, optimum):.3f}",
+                         f"{min(frac):.3f}..{max(frac):.3f}", _fmt_step(_median_first_step(rs)),
+                         f"{statistics.median(r['wall_s'] for r in rs):,.0f}"])
+    lines = [markdown_table(["objectives", "utility", "exact optimum", "algorithm", "steps", "seeds",
+                             "final greedy ESR (median)", "fraction", "fraction, seeds' range", "median first at 0.99",
+                             "wall-clock (s, median)"], rows).rstrip("\n"), "",
+             f"Fruit-Tree depth 7, gamma 0.99, the first d of its six nutrients; MOCAC's critic on a grid of "
+             f"{FT6_MOCAC_ATOMS} atoms per objective ({FT6_MOCAC_ATOMS}^6 = {FT6_MOCAC_ATOMS ** 6:,}: 11 per objective, "
+             f"as at 3, would be 1,771,561), MO-CDQN with 64 particles per action.", ""]
+    by_tag: dict[str, list[dict]] = {}
+    for r in results:
+        if r["spec"]["algo"] == "distributed":
+            by_tag.setdefault(r["spec"]["tag"], []).append(r)
+    if by_tag:
+        cat, par = (_final_fractions(by_tag.get(t, [])) for t in ("d3-categorical", "d3-particles"))
+        rows = []
+        for u in FT3_TABLE1_UTILITIES:
+            c = statistics.median(cat[u]) if u in cat else None
+            q = statistics.median(par[u]) if u in par else None
+            rows.append([f"`{u}`", "-" if c is None else f"{c:.4f}", "-" if q is None else f"{q:.4f}",
+                         "-" if c is None or q is None else f"{q - c:+.4f}"])
+        n = max(len(v) for v in by_tag.values())
+        lines += [f"3 objectives, Table 1's utilities generalised, one Distributed MO-CDQN run of five learners per "
+                  f"representation ({n} seed(s), median final fraction of the exact optimum):", "",
+                  markdown_table(["utility", "categorical grid (11^3 atoms)", "particles (64)", "particles - grid"],
+                                 rows).rstrip("\n"), ""]
+    return "\n".join(lines) + "\n"
+
+
+def ft6_figure(results: list[dict]) -> Figure:
+    """One panel per (objectives, utility): the fraction of the exact optimum over training (median and
+    quartiles over seeds) of each algorithm."""
+    groups = _ft6_groups(results)
+    fig = Figure(figsize=(4.2 * len(groups), 3.8))
+    axes = fig.subplots(1, len(groups), squeeze=False)[0]
+    for ax, ((d, u), by_label) in zip(axes, groups.items()):
+        for label, rs in by_label.items():
+            by_step: dict[int, list[float]] = {}
+            for r in rs:
+                for row in r["curve"]:
+                    by_step.setdefault(int(row["steps"]), []).append(float(row["fraction"]))
+            steps = sorted(by_step)
+            q = [_quantiles(by_step[s]) for s in steps]
+            line, = ax.plot(steps, [m for _, m, _ in q], label=label, lw=1.5)
+            ax.fill_between(steps, [lo for lo, _, _ in q], [hi for _, _, hi in q], alpha=0.25, color=line.get_color(), lw=0)
+        ax.axhline(1.0, ls="--", color="black", lw=1, label="exact optimum")
+        ax.set_xscale("log")
+        ax.set_title(f"Fruit-Tree, {d} objectives, {u}", fontsize=10)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("fraction of the exact optimum")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
 
 
 def _figure2(result: dict, stem: Path) -> list[Path]:

@@ -68,7 +68,7 @@ def execute(spec_json: dict) -> dict:
     if spec.algo not in ALGORITHMS:
         raise ReproduceError(f"algo: unknown {spec.algo!r}; allowed: {', '.join(ALGORITHMS)}")
     result = train_algorithm(spec.algo, task, utilities, steps=spec.steps, seed=spec.seed, eval_every=spec.eval_every,
-                             eval_episodes=spec.eval_episodes)
+                             eval_episodes=spec.eval_episodes, config=spec.config)
     policy = result.policy
     out["first_action"] = [int(policy.act(start_obs, np.zeros(task.n_objectives), 0, greedy=True, learner=m))
                            for m in range(policy.n_learners)]

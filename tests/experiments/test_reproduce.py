@@ -13,7 +13,16 @@ import mocdqn
 from mocdqn.cli import main as cli_main
 from mocdqn.exact.oracle import exact_optimum, fraction_of_optimum
 from mocdqn.experiments.paper import TABLE1_UTILITIES
-from mocdqn.experiments.protocols import PROTOCOLS, ReproduceError, RunSpec, plan
+from mocdqn.experiments.protocols import (
+    EXPERIMENTS,
+    FT3_TABLE1_UTILITIES,
+    FT6_UTILITIES,
+    PARTICLES,
+    PROTOCOLS,
+    ReproduceError,
+    RunSpec,
+    plan,
+)
 from mocdqn.experiments.report import report
 from mocdqn.experiments.runner import run_sweep
 from mocdqn.experiments.store import load_result, result_path
@@ -49,8 +58,36 @@ def test_full_protocols_follow_the_paper():
             ("mo-cdqn", 500_000), ("eupg", 1_000_000), ("mocac", 1_000_000)}
         assert all(s.utilities == (u,) for s in table1 if s.tag == f"u{i}")
     assert len(table1) == 5 * (1 + 3 * 5)
-    assert {s.run_id for s in plan("all")} == {s.run_id for e in PROTOCOLS for s in plan(e)}
+    assert {s.run_id for s in plan("all")} == {s.run_id for e in EXPERIMENTS for s in plan(e)}
     assert len({s.run_id for s in plan("all")}) == len(plan("all"))
+
+
+def test_ft6_plans_particles_on_four_to_six_objectives_against_the_baselines_and_the_grid_at_three():
+    ft6 = plan("ft6")
+    assert {s.seed for s in ft6} == set(range(5)) and not {s.run_id for s in ft6} & {s.run_id for s in plan("all")}
+    six = [s for s in ft6 if s.task == {"objectives": [0, 1, 2, 3, 4, 5]}]
+    assert {(s.algo, s.utilities, s.steps) for s in six} == {
+        (a, (u,), n) for u in FT6_UTILITIES.values() for a, n in (("mo-cdqn", 50_000), ("eupg", 1_000_000), ("mocac", 1_000_000))}
+    assert all(s.config == PARTICLES for s in six if s.algo == "mo-cdqn")
+    assert all(s.config == {"atoms_per_objective": 4} for s in six if s.algo == "mocac")
+    assert mocdqn.utility(FT6_UTILITIES["ggi"], 6).params["w"] == [6.0, 5.0, 4.0, 3.0, 2.0, 1.0]   # decreasing
+    for d in (4, 5):
+        assert {(s.algo, s.utilities, s.tag) for s in ft6 if len(s.task["objectives"]) == d} == {
+            ("mo-cdqn", ("product",), f"product-d{d}")}
+    three = [s for s in ft6 if s.task == {"objectives": [0, 1, 2]}]
+    assert {(s.algo, s.tag, s.config.get("representation", "categorical")) for s in three} == {
+        ("distributed", "d3-categorical", "categorical"), ("distributed", "d3-particles", "particles")}
+    assert all(s.utilities == FT3_TABLE1_UTILITIES for s in three)
+
+
+def test_the_config_field_leaves_the_keys_of_the_paper_runs_unchanged():
+    spec = plan("fig3c")[0]
+    held = spec.to_json()
+    assert "config" not in held and RunSpec.from_json(held) == spec
+    import hashlib
+    assert spec.key() == hashlib.sha256(json.dumps(held, sort_keys=True).encode()).hexdigest()[:16]
+    with_config = RunSpec.from_json({**held, "config": {"representation": "particles"}})
+    assert with_config.to_json()["config"] == {"representation": "particles"} and with_config.key() != spec.key()
 
 
 def test_quick_protocols_are_smaller_and_keep_every_algorithm():
@@ -216,6 +253,33 @@ def test_toy_sweep_writes_curves_figures_and_summary(tmp_path):
     assert fig2["machine"]["mocdqn"] == mocdqn.__version__ and fig2["machine"]["cpu"] and fig2["machine"]["cores"] >= 1
     dist = fig2["distributions"][0]
     assert len(dist["grids"]) == 2 and sum(map(sum, dist["grids"][0])) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_an_ft6_sweep_writes_its_tables_and_figure_from_particle_and_grid_runs(tmp_path):
+    """A small ft6-shaped sweep (4 objectives instead of 6, short budgets): every kind of run it plans trains
+    (particles, EUPG, MOCAC on a coarse grid, a Distributed run per representation at 3 objectives) and the
+    report tables each against the exact optimum."""
+    four, three = {"objectives": [0, 1, 2, 3]}, {"objectives": [0, 1, 2]}
+    specs = [RunSpec("ft6", "mo-cdqn", "fruit-tree", ("product",), 400, 0, 200, 2, four, "product", dict(PARTICLES)),
+             RunSpec("ft6", "mocac", "fruit-tree", ("product",), 400, 0, 200, 2, four, "product", {"atoms_per_objective": 3}),
+             RunSpec("ft6", "eupg", "fruit-tree", ("product",), 400, 0, 200, 2, four, "product"),
+             RunSpec("ft6", "distributed", "fruit-tree", FT3_TABLE1_UTILITIES, 400, 0, 200, 2, three, "d3-categorical"),
+             RunSpec("ft6", "distributed", "fruit-tree", FT3_TABLE1_UTILITIES, 400, 0, 200, 2, three, "d3-particles",
+                     dict(PARTICLES))]
+    rep = run_sweep(specs, tmp_path, jobs=2)
+    assert not rep.failed, rep.failed
+    report(specs, tmp_path)
+    table = (tmp_path / "ft6" / "ft6.md").read_text()
+    optimum = exact_optimum(mocdqn.make_task("fruit-tree", objectives="0,1,2,3"), mocdqn.utility("product", 4)).value
+    for label in ("MO-CDQN (particles)", "EUPG", "MOCAC (3 atoms per objective)"):
+        row = next(line for line in table.splitlines() if label in line)
+        assert f"{optimum:.4f}" in row and "| 4 " in row, row
+    for u in FT3_TABLE1_UTILITIES:
+        assert f"`{u}`" in table
+    assert (tmp_path / "ft6" / "ft6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Beyond the paper: Fruit-Tree" in (tmp_path / "results.md").read_text()
+    particles_run = load_result(tmp_path, specs[0])
+    assert particles_run["spec"]["config"] == PARTICLES and particles_run["machine"]["mocdqn"] == mocdqn.__version__
 
 
 def test_an_interrupted_sweep_restarts_only_the_unfinished_runs(tmp_path):
