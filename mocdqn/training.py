@@ -146,7 +146,7 @@ def train_run(task, utilities: Sequence, *, steps: int, seed: int = 0, config: C
     if earlier_timeline is not None:
         keep = earlier_timeline.steps <= start
         timeline["steps"] = [int(x) for x in earlier_timeline.steps[keep]]
-        timeline["probs"] = [p.astype(np.float32) for p in earlier_timeline.probs[keep]]
+        timeline["probs"] = [p.astype(np.float32) for p in earlier_timeline.snapshots[keep]]
 
     def snapshot(step: int) -> None:
         timeline["steps"].append(step)

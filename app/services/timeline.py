@@ -7,6 +7,7 @@ import torch
 import mocdqn
 from mocdqn.io import checkpoint as ckpt
 from mocdqn.learn.agent import UNDEFINED_ACTION, greedy_actions
+from mocdqn.learn.particles import binned
 from mocdqn.utilities import UtilityError
 
 from ..errors import from_library
@@ -57,7 +58,10 @@ def timeline(entry: AgentEntry, objectives: str | None, learner: int, utility: s
                                         f"{str(e).split(': ', 1)[-1]}") from None
     if tl is None:
         raise NotFound("agent", f"agent: {entry.id!r} has no training timeline ({TIMELINE_NAME} in its checkpoint)")
-    probs = np.asarray(tl.probs, dtype=np.float64)[:, learner]                 # [S, A, K]
+    if tl.particles is not None:     # a particle agent's points, binned on its support as every view of them is
+        probs = binned(np.asarray(tl.particles, dtype=np.float64)[:, learner], support)   # [S, A, K]
+    else:
+        probs = np.asarray(tl.probs, dtype=np.float64)[:, learner]             # [S, A, K]
     state = tuple(int(x) for x in np.asarray(tl.state if tl.state is not None else task.initial_state()).reshape(-1))
     acc = np.zeros(task.n_objectives) if tl.accrued is None else np.asarray(tl.accrued, dtype=np.float64)
     scale = np.asarray(task.gamma, dtype=np.float64) ** int(tl.t)

@@ -254,33 +254,44 @@ class Timeline:
 
     ``probs[s, m, a]`` is learner ``m``'s distribution of action ``a`` at ``(state, accrued, t)``
     after ``steps[s]`` environment steps (stored as float16: a snapshot is for looking at, not
-    for resuming).
+    for resuming). A particle agent's timeline holds its points instead, ``particles[s, m, a]``
+    ``[N, d]`` (``probs`` None: binned on the agent's support by whoever draws them).
     """
 
     steps: np.ndarray        # [S] int64
-    probs: np.ndarray        # [S, M, A, K] float32
+    probs: np.ndarray | None  # [S, M, A, K] float32
     state: tuple
     accrued: list
     t: int
+    particles: np.ndarray | None = None   # [S, M, A, N, d] float32
+
+    @property
+    def snapshots(self) -> np.ndarray:
+        """What was stored per snapshot: ``probs``, or a particle agent's ``particles``."""
+        return self.probs if self.particles is None else self.particles
 
 
 def timeline_snapshot(agent: Agent, state: Any = None, accrued=None, t: int = 0) -> np.ndarray:
-    """``[M, A, K]`` float32: every learner's distributions at ``state`` (default: the start state)."""
+    """``[M, A, K]`` float32: every learner's distributions at ``state`` (default: the start state); a
+    particle agent's points ``[M, A, N, d]``."""
     task = agent.task
     state = task.initial_state() if state is None else state
     obs = np.asarray(task.observation(state))[None]
     acc = np.zeros((1, task.n_objectives), dtype=np.float32) if accrued is None else np.asarray(accrued, np.float32)[None]
     with torch.no_grad():
-        p = agent.probs(agent.features(obs, acc, np.array([t])))  # [M, 1, A, K]
+        x = agent.features(obs, acc, np.array([t]))
+        p = agent.points(x) if agent.particle_based else agent.probs(x)  # [M, 1, A, N, d] or [M, 1, A, K]
     return p[:, 0].numpy().astype(np.float32)
 
 
 def save_timeline(directory: str | Path, steps: list[int], snapshots: list[np.ndarray], state: Any,
                   accrued=None, t: int = 0) -> Path:
-    """Write (atomically, replacing) the timeline of ``snapshots`` (each ``[M, A, K]``) taken at ``steps``."""
+    """Write (atomically, replacing) the timeline of ``snapshots`` (each ``[M, A, K]``, or a particle agent's
+    ``[M, A, N, d]``) taken at ``steps``."""
     directory = Path(directory)
+    stacked = np.stack(snapshots)
     tensors = {"steps": torch.as_tensor(np.asarray(steps, dtype=np.int64)),
-               "probs": torch.as_tensor(np.stack(snapshots).astype(np.float16))}
+               "particles" if stacked.ndim == 5 else "probs": torch.as_tensor(stacked.astype(np.float16))}
     meta = {"format": FORMAT + "-timeline", "version": str(FORMAT_VERSION),
             "state": json.dumps(list(state) if isinstance(state, (tuple, list)) else state),
             "accrued": json.dumps(None if accrued is None else [float(x) for x in accrued]), "t": str(int(t))}
@@ -305,12 +316,17 @@ def load_timeline(directory: str | Path) -> Timeline | None:
         if meta.get("format") != FORMAT + "-timeline":
             raise ValueError("metadata.format is not a mocdqn timeline")
         steps = tensors["steps"].numpy().astype(np.int64)
-        probs = tensors["probs"].float().numpy()
+        particles = tensors["particles"].float().numpy() if "particles" in tensors else None
+        probs = None if particles is not None else tensors["probs"].float().numpy()
         state = json.loads(meta.get("state", "null"))
         accrued = json.loads(meta.get("accrued", "null"))
         t = int(meta.get("t", "0"))
     except (SafetensorError, ValueError, KeyError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"{path}: not a readable mocdqn timeline ({e})") from None
-    if probs.ndim != 4 or len(steps) != probs.shape[0]:
+    if particles is not None:
+        if particles.ndim != 5 or len(steps) != particles.shape[0] or not np.isfinite(particles).all():
+            raise CheckpointError(f"{path}: particles must be finite, [S, M, A, N, d] with S = len(steps), "
+                                  f"got {list(particles.shape)}")
+    elif probs.ndim != 4 or len(steps) != probs.shape[0]:
         raise CheckpointError(f"{path}: probs must be [S, M, A, K] with S = len(steps), got {list(probs.shape)}")
-    return Timeline(steps, probs, tuple(state) if isinstance(state, list) else state, accrued, t)
+    return Timeline(steps, probs, tuple(state) if isinstance(state, list) else state, accrued, t, particles)

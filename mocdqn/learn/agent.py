@@ -169,8 +169,7 @@ class Learner:
 class ReturnDistribution:
     """The learned future-return distribution per action at one (state, accrued, t)."""
 
-    probs: np.ndarray | None        # [A, K] (a particle agent: its points binned on the support's grid; None
-                                    # beyond 3 objectives)
+    probs: np.ndarray | None        # [A, K] (a particle agent: its points binned on the support's grid)
     atoms: np.ndarray | None        # [K, d] support atoms (future return Z, not yet translated)
     expected_return: np.ndarray     # [A, d]  E[Z(s, a)]
     expected_utility: np.ndarray    # [A]     E[u(G_acc + gamma^t Z(s, a))]
@@ -219,7 +218,7 @@ class ReturnDistribution:
                 for a in range(len(self.action_names))
             ],
         }
-        if include_probs and self.probs is not None:
+        if include_probs and self.probs is not None and self.particles is None:   # a particle agent: its points
             out["probs"] = self.probs.tolist()
         if self.particles is not None:
             out["representation"] = "particles"
@@ -271,12 +270,9 @@ class Agent:
         if network is None:
             network = DistributionNetwork(**dims, generator=torch.Generator().manual_seed(seed))
         self.network = network
-        # [K, d], stored objective-major (see translated_atoms); a particle agent has no atoms beyond
-        # 3 objectives (its support is a scale box and the display's axes)
-        if self.particle_based and task.n_objectives > particles_.BINNED_MAX_OBJECTIVES:
-            self.atoms = None
-        else:
-            self.atoms = support.atoms_tensor(torch.float32).t().contiguous().t()
+        # [K, d], stored objective-major (see translated_atoms); a particle agent scores its points, not
+        # atoms (its support is the output scale and the display's axes)
+        self.atoms = None if self.particle_based else support.atoms_tensor(torch.float32).t().contiguous().t()
         self.gamma = torch.tensor(task.gamma, dtype=torch.float32)
         # accrued returns enter the network on the scale of the grid
         self.return_scale = torch.tensor(
@@ -391,7 +387,7 @@ class Agent:
 
     def probs(self, x: torch.Tensor, learner: int | None = None) -> torch.Tensor:
         """Distributions ``[M, B, A, K]`` (or ``[B, A, K]`` for one learner); a particle agent's points binned on
-        the support's grid (at most 3 objectives)."""
+        the support's grid."""
         if self.particle_based:
             z = self.points(x, learner)
             return torch.as_tensor(particles_.binned(z.detach().numpy(), self.support), dtype=torch.float32)
@@ -470,8 +466,7 @@ class Agent:
                                       [u])[0, 0]                                                    # [A]
                 pts = z.double().numpy()
                 expected = pts.mean(1)                                                              # [A, d]
-                probs = (particles_.binned(pts, self.support)
-                         if self.task.n_objectives <= particles_.BINNED_MAX_OBJECTIVES else None)
+                probs = particles_.binned(pts, self.support)
             else:
                 p = self.probs(x, learner=idx)[0]                                                   # [A, K]
                 ret = translated_atoms(self.atoms, torch.as_tensor(acc)[None], torch.tensor([t]), self.gamma)

@@ -11,9 +11,10 @@ with particles is analysed by Wiltzer, Farebrother, Gretton and Rowland (2024, "
 Multivariate Distributional Reinforcement Learning"). ESR scoring is unchanged in idea:
 ``E[u(G_acc + gamma^t Z)]`` is the mean of ``u`` over the translated points.
 
-For the dashboard and every consumer of a categorical distribution, :func:`binned` puts the points of an
-agent with at most 3 objectives on its support's grid (each point on its nearest atom per axis), so
-heatmaps, marginals and the 3-D view read a particle agent as they read a categorical one.
+For the dashboard and every consumer of a categorical distribution, :func:`binned` puts the points on the
+support's grid (each point on its nearest atom per axis; :func:`support_box` keeps that grid within the
+support's 200,000 atoms at any number of objectives), so heatmaps, marginals and the 3-D view read a
+particle agent as they read a categorical one.
 """
 from __future__ import annotations
 
@@ -29,9 +30,6 @@ from ..utilities import Utility, UtilityStack, evaluate_many
 
 #: Bandwidths of the Gaussian kernel mixture, on the support box's scale (``particle_kernel="gaussian"``).
 GAUSSIAN_BANDWIDTHS = (0.02, 0.1, 0.5, 2.0)
-#: Largest grid :func:`binned` fills (the categorical representation's own limit).
-BINNED_MAX_OBJECTIVES = 3
-
 
 def support_box(base: dict) -> dict:
     """A particle agent's support from a task's default grid ``{"v_min", "v_max", "n_atoms"}``: the same box (the
@@ -130,11 +128,10 @@ def scores(z: torch.Tensor, accrued: torch.Tensor, t: torch.Tensor, gamma: torch
 def binned(z: np.ndarray, support: Support) -> np.ndarray:
     """Points ``z [..., N, d]`` as probabilities on the support's grid ``[..., K]`` (each point on its nearest
     atom per axis, clipped to the grid): a particle agent's distributions in the categorical shape every
-    heatmap reads. Only for d <= 3 (larger grids are what the particles avoid)."""
-    d = z.shape[-1]
-    if d > BINNED_MAX_OBJECTIVES:
-        raise ValueError(f"a joint grid of {d} objectives: binned particles are drawn for at most "
-                         f"{BINNED_MAX_OBJECTIVES}; take pairs of objectives (marginal views) instead")
+    heatmap reads (for many objectives a coarse grid, :func:`support_box`'s; bin pairs of objectives on a
+    sub-support for a finer view)."""
+    if z.shape[-1] != support.n_objectives:
+        raise ValueError(f"z: points of {z.shape[-1]} objectives on a support of {support.n_objectives}")
     z = np.asarray(z, dtype=np.float64)
     idx = np.zeros(z.shape[:-1], dtype=np.int64)
     for j, n in enumerate(support.n_atoms):
@@ -152,5 +149,5 @@ def binned(z: np.ndarray, support: Support) -> np.ndarray:
     return out.reshape(*lead, K)
 
 
-__all__ = ["BINNED_MAX_OBJECTIVES", "GAUSSIAN_BANDWIDTHS", "binned", "energy_distance", "mmd_loss", "pairwise",
+__all__ = ["GAUSSIAN_BANDWIDTHS", "binned", "energy_distance", "mmd_loss", "pairwise",
            "points", "scores", "support_box", "translated"]

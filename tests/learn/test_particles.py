@@ -63,8 +63,11 @@ def test_binned_points_put_each_on_its_nearest_atom():
     for point in ([0, 0], [10, 4], [5, 2], [0, 4]):
         k = int(np.flatnonzero((support.atoms == point).all(1))[0])
         assert probs[k] == pytest.approx(0.25), point
-    with pytest.raises(ValueError, match="at most 3"):
-        particles.binned(np.zeros((2, 4, 4)), Support(v_min=[0] * 4, v_max=[1] * 4, n_atoms=[2] * 4))
+    four = particles.binned(np.array([[[0.1, 0.9, 0.2, 0.8], [1.0, 1.0, 0.0, 0.0]]]), Support(v_min=[0] * 4, v_max=[1] * 4,
+                                                                                               n_atoms=[2] * 4))
+    assert four.shape == (1, 16) and four[0, 0b0101] == four[0, 0b1100] == pytest.approx(0.5)   # any number of objectives
+    with pytest.raises(ValueError, match="z: points of 3 objectives on a support of 2"):
+        particles.binned(np.zeros((4, 3)), support)
 
 
 def test_scores_are_the_mean_utility_of_the_translated_points_for_every_learner_and_across_learners():
@@ -97,7 +100,7 @@ def test_a_particle_agent_has_n_times_d_outputs_per_action_and_refuses_multi_ste
         mocdqn.default_config("toy", representation="quantiles")
 
 
-def test_six_objectives_train_with_a_support_box_and_answer_pairs_of_objectives():
+def test_six_objectives_train_with_a_support_box_and_answer_pairs_of_objectives(tmp_path):
     task = mocdqn.make_task("fruit-tree", objectives="0,1,2,3,4,5")
     cfg = mocdqn.default_config(task.name, representation="particles", n_particles=8, learning_starts=64,
                                 eval_every=10**6, hidden=(32,))
@@ -107,11 +110,22 @@ def test_six_objectives_train_with_a_support_box_and_answer_pairs_of_objectives(
     trainer.run(400)
     assert trainer.gradient_steps > 0 and np.isfinite(trainer.last_stats.loss).all()
     dist = agent.return_distribution(task.observation(task.initial_state()))
-    assert dist.probs is None and dist.particles.shape == (task.n_actions, 8, 6)
+    assert dist.particles.shape == (task.n_actions, 8, 6)
+    assert dist.probs.shape == (task.n_actions, agent.support.n_total) and np.allclose(dist.probs.sum(1), 1.0)
     pair = dist.marginal(0, [2, 5])
     assert pair.shape == (agent.support.n_atoms[2], agent.support.n_atoms[5]) and pair.sum() == pytest.approx(1.0)
+    assert np.allclose(pair, agent.support.marginal(dist.probs[0], [2, 5]))      # the joint's binning, marginalised
     assert np.allclose(dist.expected_return, dist.particles.mean(1))
     assert "particles" in dist.to_json() and "probs" not in dist.to_json()
+    # trained with a checkpoint directory: its timeline holds the points, the checkpoint loads with the same ones
+    from mocdqn.io.checkpoint import load_timeline
+    from mocdqn.training import train_run
+    run = train_run(task, ["ggi:w=6,5,4,3,2,1"], steps=300, seed=0, config=cfg, out=tmp_path / "six")
+    tl = load_timeline(tmp_path / "six")
+    assert tl.probs is None and tl.particles.shape == (2, 1, task.n_actions, 8, 6)     # at 0 and at the end
+    again = mocdqn.load(tmp_path / "six").return_distribution(task.observation(task.initial_state()))
+    mine = run.agent.return_distribution(task.observation(task.initial_state()))
+    assert np.allclose(again.particles, mine.particles) and np.allclose(tl.particles[-1, 0], mine.particles, atol=0.05)
 
 
 def test_distributed_and_conditioned_particle_agents_train_and_score_each_learner_by_its_own_utility():
