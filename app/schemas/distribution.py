@@ -35,6 +35,15 @@ class UndefinedUtility(BaseModel):
     text: str = Field(description="the sentence the page shows in place of E[u]")
 
 
+class ReturnPoints(BaseModel):
+    z: list[list[float]] = Field(description="future returns Z, one [d] point each: a particle agent's particles, a "
+                                             "categorical agent's atoms holding the most mass")
+    w: list[float] = Field(description="each point's probability (particles: 1 / N each; atoms: their mass, "
+                                       "summing to at most 1)")
+    kind: Literal["particles", "atoms"]
+    shown_mass: float = Field(description="the probability the listed points hold (1 for particles)")
+
+
 class ActionDistribution(BaseModel):
     action: int
     name: str
@@ -45,6 +54,8 @@ class ActionDistribution(BaseModel):
     joint: list[list[float]]
     marginals: list[list[float]]
     probs: list[float] | None = None
+    points: ReturnPoints | None = Field(None, description="the distribution as points in the space of all objectives "
+                                                          "(the page's all-objectives view); null for an illegal action")
 
 
 class RolloutStep(BaseModel):

@@ -308,6 +308,26 @@ def true_distributions(entry: AgentEntry, q: Query, dist: mocdqn.ReturnDistribut
     return {"learner": dist.learner, "learner_utility": dist.learner_utility.spec, "actions": actions}
 
 
+#: The all-objectives view of a categorical agent: its atoms holding at least this probability, at most
+#: POINTS_MAX of them (the most probable first).
+POINTS_MIN_MASS = 1e-4
+POINTS_MAX = 500
+
+
+def return_points(dist: mocdqn.ReturnDistribution, action: int) -> dict:
+    """Action's distribution as weighted points in the space of every objective (``ReturnPoints``): a particle
+    agent's particles as they are, a categorical agent's atoms holding the most mass."""
+    if dist.particles is not None:
+        z = np.asarray(dist.particles[action], dtype=np.float64)
+        return {"z": np.round(z, 6).tolist(), "w": [round(1.0 / len(z), 9)] * len(z), "kind": "particles",
+                "shown_mass": 1.0}
+    p = np.asarray(dist.probs[action], dtype=np.float64)
+    keep = np.flatnonzero(p >= POINTS_MIN_MASS)
+    keep = keep[np.argsort(-p[keep], kind="stable")[:POINTS_MAX]]
+    return {"z": np.round(dist.support.atoms[keep], 6).tolist(), "w": np.round(p[keep], PROB_DECIMALS).tolist(),
+            "kind": "atoms", "shown_mass": round(float(p[keep].sum()), 6)}
+
+
 #: Cells of a d > 2 heatmap whose probability is below this get no conditional utility (null).
 CONDITIONAL_MIN_MASS = 1e-9
 
@@ -558,6 +578,7 @@ class DistributionService:
                    "joint": joints[a].tolist(), "marginals": [m[a].tolist() for m in marginals]}
             if q.include_probs:
                 row["probs"] = np.round(dist.probs[a], PROB_DECIMALS).tolist()
+            row["points"] = return_points(dist, a) if dist.legal[a] else None
             actions.append(row)
         exact = task.has_exact_model
         terminal = exact and q.state in task.graph().terminal

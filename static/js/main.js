@@ -5,6 +5,7 @@ import { createActions, initialState } from "./actions.js";
 import { createStore } from "./store.js";
 import { syncUrl, viewFromQuery } from "./url.js";
 import { mountAgent } from "./views/agent.js";
+import { mountAllObjectives } from "./views/allobjectives.js";
 import { mountCompare } from "./views/compare.js";
 import { mountComposite } from "./views/composite.js";
 import { mountConditioning } from "./views/conditioning.js";
@@ -31,7 +32,7 @@ const actions = createActions(store, api);
 // The order is the order panels draw in within one change: the comparison's layout first (the plots
 // beside it are drawn at their final width).
 for (const mount of [mountMessages, mountStatus, mountCompare, mountAgent, mountConditioning, mountUtility, mountEnv, mountPolicy,
-  mountSummary, mountHeatmaps, mountMarginals, mountComposite, mountSweep, mountView3d, mountTimeline, mountRuns, mountExports]) {
+  mountSummary, mountHeatmaps, mountMarginals, mountAllObjectives, mountComposite, mountSweep, mountView3d, mountTimeline, mountRuns, mountExports]) {
   mount(store, actions);
 }
 syncUrl(store);

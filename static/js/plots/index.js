@@ -8,3 +8,4 @@ export * from "./policy.js";
 export * from "./timeline.js";
 export * from "./view3d.js";
 export * from "./runs.js";
+export * from "./allobjectives.js";
