@@ -3,7 +3,7 @@
 // once no /distribution request is on its way (a splom is not a cheap panel).
 import { allObjectivesFigure } from "../plots/index.js";
 import { exportName } from "../download.js";
-import { $, drawn, plotButtons, react } from "./dom.js";
+import { $, drawn, plotButtons, quietFor, react } from "./dom.js";
 
 const QUIET_MS = 150;
 
@@ -15,15 +15,6 @@ export function mountAllObjectives(store, actions) {
     onError: (error) => actions.showError(error, "export") });
 
   let latest = 0;
-  const quiet = () => new Promise((resolve) => {
-    let since = performance.now();
-    const tick = () => {
-      if (actions.asking()) since = performance.now();
-      if (performance.now() - since >= QUIET_MS) resolve();
-      else setTimeout(tick, 25);
-    };
-    setTimeout(tick, 25);
-  });
 
   store.subscribe(["settledDecision"], ({ settledDecision: decision, agentInfo }, _changed, rev) => {
     if (!decision || decision.agent !== agentInfo?.id) return null;
@@ -32,6 +23,6 @@ export function mountAllObjectives(store, actions) {
     card.hidden = !many;
     if (!many) return drawn(plot, rev);
     latest = rev;
-    return drawn(plot, rev, quiet().then(() => (latest === rev ? react(plot, allObjectivesFigure(decision)) : null)));
+    return drawn(plot, rev, quietFor(actions, QUIET_MS).then(() => (latest === rev ? react(plot, allObjectivesFigure(decision)) : null)));
   });
 }

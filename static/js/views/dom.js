@@ -93,6 +93,23 @@ export function drawn(element, rev, work = null) {
   });
 }
 
+/**
+ * Resolves once no /distribution request has been on its way or due for `ms` on end (looked at every 25 ms;
+ * the requests end on their own, so this never waits on the store's idle(), which waits on the panels): the
+ * plotly panels drawn from the settled decision (marginals, all objectives) wait on it.
+ */
+export function quietFor(actions, ms) {
+  return new Promise((resolve) => {
+    let since = performance.now();
+    const tick = () => {
+      if (actions.asking()) since = performance.now();
+      if (performance.now() - since >= ms) resolve();
+      else setTimeout(tick, 25);
+    };
+    setTimeout(tick, 25);
+  });
+}
+
 /** PNG/SVG buttons for a plot; name() gives the file name (download.js exportName), scale() the PNG scale; onError(error). */
 export function plotButtons(container, plotDiv, { name, scale, onError }) {
   container.replaceChildren();

@@ -5,7 +5,7 @@
 // back). The marginals do not depend on the pair shown, so a new pair does not redraw them either.
 import { marginalsFigure } from "../plots/index.js";
 import { exportName } from "../download.js";
-import { $, drawn, plotButtons, react } from "./dom.js";
+import { $, drawn, plotButtons, quietFor, react } from "./dom.js";
 
 const QUIET_MS = 150;
 
@@ -16,24 +16,11 @@ export function mountMarginals(store, actions) {
     onError: (error) => actions.showError(error, "export") });
 
   let latest = 0;
-  /**
-   * Resolves once no request has been on its way or due for QUIET_MS on end (looked at every 25 ms; the
-   * requests end on their own, so this never waits on the store's idle(), which waits on this).
-   */
-  const quiet = () => new Promise((resolve) => {
-    let since = performance.now();
-    const tick = () => {
-      if (actions.asking()) since = performance.now();
-      if (performance.now() - since >= QUIET_MS) resolve();
-      else setTimeout(tick, 25);
-    };
-    setTimeout(tick, 25);
-  });
 
   store.subscribe(["settledDecision"], ({ settledDecision: decision, agentInfo }, _changed, rev) => {
     if (!decision || decision.agent !== agentInfo?.id) return null;
     latest = rev;
     // QUIET_MS first, whatever: an answer that ends a request may be followed by the next input at once
-    return drawn(plot, rev, quiet().then(() => (latest === rev ? react(plot, marginalsFigure(decision)) : null)));
+    return drawn(plot, rev, quietFor(actions, QUIET_MS).then(() => (latest === rev ? react(plot, marginalsFigure(decision)) : null)));
   });
 }
