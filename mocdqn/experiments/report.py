@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 from tabulate import tabulate
 
 from ..algorithms import LABELS
@@ -390,9 +391,10 @@ def ft6_markdown(results: list[dict]) -> str:
             q = statistics.median(par[u]) if u in par else None
             rows.append([f"`{u}`", "-" if c is None else f"{c:.4f}", "-" if q is None else f"{q:.4f}",
                          "-" if c is None or q is None else f"{q - c:+.4f}"])
-        n = max(len(v) for v in by_tag.values())
+        n = ", ".join(f"{name} {len(by_tag.get(t, []))}" for name, t in (("grid", "d3-categorical"),
+                                                                        ("particles", "d3-particles")))
         lines += [f"3 objectives, Table 1's utilities generalised, one Distributed MO-CDQN run of five learners per "
-                  f"representation ({n} seed(s), median final fraction of the exact optimum):", "",
+                  f"representation (seeds: {n}; median final fraction of the exact optimum):", "",
                   markdown_table(["utility", "categorical grid (11^3 atoms)", "particles (64)", "particles - grid"],
                                  rows).rstrip("\n"), ""]
     return "\n".join(lines) + "\n"
@@ -416,6 +418,7 @@ def ft6_figure(results: list[dict]) -> Figure:
             ax.fill_between(steps, [lo for lo, _, _ in q], [hi for _, _, hi in q], alpha=0.25, color=line.get_color(), lw=0)
         ax.axhline(1.0, ls="--", color="black", lw=1, label="exact optimum")
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())     # decades only: the minor labels overlap
         ax.set_title(f"Fruit-Tree, {d} objectives, {u}", fontsize=10)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("fraction of the exact optimum")
