@@ -28,6 +28,7 @@ from mocdqn.exact.walks import (
     walk,
 )
 from mocdqn.learn.agent import UNDEFINED_ACTION, UndefinedGreedyAction, greedy_actions, translated_atoms
+from mocdqn.learn.particles import binned
 from mocdqn.utilities import UtilityError
 
 from ..errors import from_library
@@ -651,7 +652,9 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     with entry.lock, torch.inference_mode():
         scores = agent.scores(obs, acc, ts, utilities=[u], learner=idx)                  # [B, A], illegal -inf
         x = agent.features(obs, acc.astype(np.float32), ts, agent.theta_for(u))
-        probs = agent.probs(x, idx).double().numpy()                                      # [B, A, K]
+        # a particle agent's points, binned per greedy row below (the whole [B, A, K] of a 6-objective grid
+        # would be hundreds of MiB); a categorical agent's probabilities
+        probs = (agent.points(x, idx) if agent.particle_based else agent.probs(x, idx)).double().numpy()
     greedy = greedy_actions(scores).tolist()     # UNDEFINED_ACTION where no legal action has a finite E[u]
     legal = agent.legal(obs).numpy()
     if not task.has_exact_model:      # no oracle to judge the decisions by: the greedy actions alone
@@ -675,7 +678,10 @@ def policy_map(service: DistributionService, entry: AgentEntry, utility, learner
     truths = [None] * len(rows)
     for k, truth in zip(defined, found):
         truths[k] = truth
-    critic = [None if truth is None else round(total_variation(agent.support, p[a], *truth), 6)
+    def learned(p, a):   # the greedy action's distribution on the grid: [K]
+        return binned(p[a], agent.support) if agent.particle_based else p[a]
+
+    critic = [None if truth is None else round(total_variation(agent.support, learned(p, a), *truth), 6)
               for truth, a, p in zip(truths, greedy, probs)]
     # solve once from the start: the listed states' nodes are then in the oracle's memo
     service.oracles.optimum(task, u, task.initial_state(), np.zeros(task.n_objectives), 0)
