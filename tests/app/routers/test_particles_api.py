@@ -78,6 +78,13 @@ def test_the_policy_map_and_the_timeline_of_a_six_objective_particle_agent(six):
     acc = np.asarray([s["accrued"] for s in body["states"]])
     scores = agent.scores(obs, acc, np.asarray([s["t"] for s in body["states"]]), learner=0).numpy()
     assert [s["greedy_action"] for s in body["states"]] == scores.argmax(1).tolist()
+    # the critic's error at a state: the greedy action's points binned on the grid, against the exact distribution
+    row = next(s for s in body["states"] if s["critic_tv"] is not None)
+    dist = agent.return_distribution(task.observation(tuple(row["state"])), np.asarray(row["accrued"]), row["t"])
+    truth = mocdqn.true_return_distribution(agent, tuple(row["state"]), row["greedy_action"], np.asarray(row["accrued"]),
+                                            row["t"])
+    assert row["critic_tv"] == pytest.approx(mocdqn.total_variation(agent.support, dist.probs[row["greedy_action"]], *truth),
+                                             abs=1e-5)
     r = client.get("/api/agents/ft6/timeline", params={"objectives": "1,4"})
     assert r.status_code == 200, r.text
     tl = r.json()
