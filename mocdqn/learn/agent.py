@@ -169,7 +169,7 @@ class Learner:
 class ReturnDistribution:
     """The learned future-return distribution per action at one (state, accrued, t)."""
 
-    probs: np.ndarray | None        # [A, K] (a particle agent: its points binned on the support's grid)
+    probs: np.ndarray               # [A, K] (a particle agent: its points binned on the support's grid)
     atoms: np.ndarray | None        # [K, d] support atoms (future return Z, not yet translated)
     expected_return: np.ndarray     # [A, d]  E[Z(s, a)]
     expected_utility: np.ndarray    # [A]     E[u(G_acc + gamma^t Z(s, a))]
@@ -192,10 +192,6 @@ class ReturnDistribution:
     def marginal(self, action: int, objectives: Sequence[int]) -> np.ndarray:
         """Marginal over ``objectives`` of action's distribution, ``[n_o0, n_o1, ...]`` on the support's axes
         (a particle agent's points binned there)."""
-        if self.probs is None:
-            return particles_.binned(self.particles[action][:, list(objectives)],
-                                     _sub_support(self.support, objectives)).reshape(
-                [self.support.n_atoms[j] for j in objectives])
         return self.support.marginal(self.probs[action], objectives)
 
     def to_json(self, include_probs: bool = True) -> dict:
@@ -218,7 +214,7 @@ class ReturnDistribution:
                 for a in range(len(self.action_names))
             ],
         }
-        if include_probs and self.probs is not None and self.particles is None:   # a particle agent: its points
+        if include_probs and self.particles is None:   # a particle agent: its points
             out["probs"] = self.probs.tolist()
         if self.particles is not None:
             out["representation"] = "particles"
@@ -477,7 +473,7 @@ class Agent:
         legal = self.legal(obs_b)[0].numpy()
         greedy = int(greedy_actions(mask_illegal(q, torch.as_tensor(legal))))
         return ReturnDistribution(
-            probs=probs, atoms=self.support.atoms if probs is not None else None, expected_return=expected,
+            probs=probs, atoms=self.support.atoms, expected_return=expected,
             expected_utility=q_np, particles=pts,
             greedy_action=None if greedy == UNDEFINED_ACTION else greedy, learner=idx,
             learner_utility=self.utilities[idx] if self.conditioning is None else
@@ -514,14 +510,6 @@ class Agent:
             "conditioning": None if self.conditioning is None else self.conditioning.to_json(),
             "representation": self.config.representation,
         }
-
-
-def _sub_support(support: Support, objectives: Sequence[int]) -> Support:
-    """The support's axes of some objectives, as a support of their own."""
-    objectives = list(objectives)
-    return Support(v_min=[support.v_min[j] for j in objectives], v_max=[support.v_max[j] for j in objectives],
-                   n_atoms=[support.n_atoms[j] for j in objectives],
-                   values=[support.values[j] for j in objectives])
 
 
 def _param_distance(a: Utility, b: Utility) -> float:
